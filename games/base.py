@@ -1,0 +1,178 @@
+"""The game interface every algorithm in zeroplay uses.
+
+A game state is a small ``int64`` array of ``STATE_SIZE`` fields with one layout for every
+game, so compiled code (search, playouts, self-play) can store and copy states without knowing
+the game:
+
+* ``STONES``: bitboard of the side to move's stones
+* ``OCCUPIED``: bitboard of every stone on the board
+* ``PLY``: moves played so far (player 1 moves when it is even)
+* ``STATUS``: ``ONGOING``, ``LAST_MOVER_WON`` or ``DRAW``
+
+The hot rule functions live in compiled form in each game's module and are reached from
+compiled code through ``games.dispatch`` (integer dispatch keeps numba's cache working).
+``Game`` below is the Python-side description: shapes, symmetries, notation and rendering.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATE_SIZE = 4
+STONES, OCCUPIED, PLY, STATUS = 0, 1, 2, 3
+ONGOING, LAST_MOVER_WON, DRAW = 0, 1, 2
+
+
+class IllegalMoveError(ValueError):
+    """A move or move sequence that the rules do not allow (or cannot parse)."""
+
+    def __init__(self, message: str, index: int | None = None, move: str | None = None):
+        super().__init__(message)
+        self.index = index
+        self.move = move
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """A board symmetry as index permutations.
+
+    ``cell_source[i]`` is the flat board cell whose content lands on cell ``i``;
+    ``action_source[a]`` likewise for policy entries.
+    """
+
+    name: str
+    cell_source: np.ndarray
+    action_source: np.ndarray
+
+
+@dataclass(frozen=True)
+class Game:
+    """Static description of a game plus thin Python wrappers around its compiled rules."""
+
+    name: str
+    game_id: int
+    num_actions: int
+    board_shape: tuple[int, int]
+    num_planes: int
+    max_game_length: int
+    symmetries: tuple[Symmetry, ...] = field(repr=False)
+
+    # ---- state -------------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(STATE_SIZE, dtype=np.int64)
+
+    def to_move(self, state: np.ndarray) -> int:
+        """1 or 2: player 1 moves first."""
+        return 1 if state[PLY] % 2 == 0 else 2
+
+    def is_terminal(self, state: np.ndarray) -> bool:
+        return bool(state[STATUS] != ONGOING)
+
+    def winner(self, state: np.ndarray) -> int | None:
+        """1 or 2 for a win, 0 for a draw, None while the game goes on."""
+        if state[STATUS] == ONGOING:
+            return None
+        if state[STATUS] == DRAW:
+            return 0
+        return 1 if state[PLY] % 2 == 1 else 2
+
+    def terminal_value(self, state: np.ndarray) -> float:
+        """Result of a finished game from the view of the side to move (-1, 0)."""
+        return -1.0 if state[STATUS] == LAST_MOVER_WON else 0.0
+
+    def legal_mask(self, state: np.ndarray) -> np.ndarray:
+        from games import dispatch
+
+        mask = np.zeros(self.num_actions, dtype=np.bool_)
+        dispatch.legal_mask(self.game_id, state, mask)
+        return mask
+
+    def legal_actions(self, state: np.ndarray) -> list[int]:
+        return [int(a) for a in np.flatnonzero(self.legal_mask(state))]
+
+    def apply(self, state: np.ndarray, action: int) -> np.ndarray:
+        """A new state with ``action`` played; the caller's state is left unchanged."""
+        from games import dispatch
+
+        if not 0 <= action < self.num_actions or not self.legal_mask(state)[action]:
+            raise IllegalMoveError(f"illegal move {self.format_move(action)}")
+        child = state.copy()
+        dispatch.apply_action(self.game_id, child, action)
+        return child
+
+    def encode(self, state: np.ndarray) -> np.ndarray:
+        """Network input planes ``(num_planes, rows, cols)`` from the side to move's view."""
+        from games import dispatch
+
+        planes = np.zeros((self.num_planes, *self.board_shape), dtype=np.float32)
+        dispatch.encode(self.game_id, state, planes)
+        return planes
+
+    # ---- symmetries ---------------------------------------------------------------------
+    def transform_planes(self, planes: np.ndarray, symmetry: Symmetry) -> np.ndarray:
+        """Apply ``symmetry`` to planes shaped ``(..., num_planes, rows, cols)``."""
+        flat = planes.reshape(*planes.shape[:-2], -1)
+        return flat[..., symmetry.cell_source].reshape(planes.shape)
+
+    def transform_policy(self, policy: np.ndarray, symmetry: Symmetry) -> np.ndarray:
+        """Apply ``symmetry`` to per-action values shaped ``(..., num_actions)``."""
+        return policy[..., symmetry.action_source]
+
+    # ---- notation -----------------------------------------------------------------------
+    def format_move(self, action: int) -> str:
+        return str(action + 1)
+
+    def parse_move(self, text: str) -> int:
+        """Parse one move in the notation (``1``..``num_actions``); does not check legality."""
+        text = text.strip()
+        if not text.isdigit() or not 1 <= int(text) <= self.num_actions:
+            raise IllegalMoveError(
+                f"{text!r} is not a move: expected a number from 1 to {self.num_actions}", move=text
+            )
+        return int(text) - 1
+
+    def play_sequence(self, moves: str) -> tuple[np.ndarray, list[int]]:
+        """The state after a move sequence such as ``4453``, and its actions.
+
+        Raises ``IllegalMoveError`` naming the first offending move and its (0-based) index.
+        """
+        if self.num_actions > 9:
+            raise NotImplementedError("single-character notation needs at most 9 actions")
+        state = self.initial_state()
+        actions: list[int] = []
+        for index, char in enumerate(moves.strip()):
+            where = f"move {index + 1} ({char!r})"
+            if not ("1" <= char <= str(self.num_actions)):
+                raise IllegalMoveError(
+                    f"{where}: not a move, expected 1-{self.num_actions}", index, char
+                )
+            action = int(char) - 1
+            if self.is_terminal(state):
+                raise IllegalMoveError(f"{where}: the game is already over", index, char)
+            if not self.legal_mask(state)[action]:
+                raise IllegalMoveError(f"{where}: {self.illegal_reason}", index, char)
+            state = self.apply(state, action)
+            actions.append(action)
+        return state, actions
+
+    def format_sequence(self, actions: list[int]) -> str:
+        return "".join(self.format_move(a) for a in actions)
+
+    @property
+    def illegal_reason(self) -> str:
+        return "illegal move"
+
+    # ---- display ------------------------------------------------------------------------
+    def render(self, state: np.ndarray, color: bool = False) -> str:  # pragma: no cover
+        raise NotImplementedError
+
+
+def cell_of_player(state: np.ndarray, bit: int) -> int:
+    """0 empty, 1 or 2: the player whose stone sits on bitboard bit ``bit``."""
+    if not (int(state[OCCUPIED]) >> bit) & 1:
+        return 0
+    to_move = 1 if state[PLY] % 2 == 0 else 2
+    is_to_move = (int(state[STONES]) >> bit) & 1
+    return to_move if is_to_move else 3 - to_move

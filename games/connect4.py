@@ -1,0 +1,126 @@
+"""Connect Four on the standard 7x6 board, as bitboards.
+
+Bit ``col * 7 + row`` (row 0 at the bottom) is one cell; the 7th bit of each column is an
+always-empty sentinel so that shifts never wrap between columns (Pascal Pons' layout).
+The state's ``STONES`` field holds the side to move's stones and ``OCCUPIED`` every stone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from games.base import (
+    DRAW,
+    LAST_MOVER_WON,
+    OCCUPIED,
+    PLY,
+    STATUS,
+    STONES,
+    Game,
+    Symmetry,
+    cell_of_player,
+)
+
+GAME_ID = 1
+WIDTH, HEIGHT = 7, 6
+COLUMN_BITS = HEIGHT + 1
+NUM_PLANES = 3
+
+
+@njit(cache=True, inline="always")
+def _top_bit(col: int) -> int:
+    return 1 << (col * COLUMN_BITS + HEIGHT - 1)
+
+
+@njit(cache=True, inline="always")
+def _bottom_bit(col: int) -> int:
+    return 1 << (col * COLUMN_BITS)
+
+
+@njit(cache=True, inline="always")
+def has_four(stones: int) -> bool:
+    """Whether a bitboard of one player's stones holds four in a row."""
+    for shift in (1, COLUMN_BITS - 1, COLUMN_BITS, COLUMN_BITS + 1):
+        pairs = stones & (stones >> shift)
+        if pairs & (pairs >> (2 * shift)):
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def legal_mask(state, out) -> int:
+    count = 0
+    occupied = state[OCCUPIED]
+    for col in range(WIDTH):
+        legal = (occupied & _top_bit(col)) == 0
+        out[col] = legal
+        count += legal
+    return count
+
+
+@njit(cache=True, inline="always")
+def is_legal(state, action) -> bool:
+    return (state[OCCUPIED] & _top_bit(action)) == 0
+
+
+@njit(cache=True, inline="always")
+def apply_action(state, action) -> None:
+    occupied = state[OCCUPIED]
+    # The side to move after this move is the opponent: their stones are occupied ^ ours.
+    state[STONES] = state[STONES] ^ occupied
+    occupied = occupied | (occupied + _bottom_bit(action))
+    state[OCCUPIED] = occupied
+    state[PLY] += 1
+    if has_four(state[STONES] ^ occupied):
+        state[STATUS] = LAST_MOVER_WON
+    elif state[PLY] == WIDTH * HEIGHT:
+        state[STATUS] = DRAW
+
+
+@njit(cache=True, inline="always")
+def encode(state, planes) -> None:
+    """Planes: side to move's stones, opponent's stones, all ones (board extent)."""
+    own = state[STONES]
+    other = state[STONES] ^ state[OCCUPIED]
+    for col in range(WIDTH):
+        for row in range(HEIGHT):
+            bit = col * COLUMN_BITS + row
+            r = HEIGHT - 1 - row  # plane row 0 is the top of the board
+            planes[0, r, col] = (own >> bit) & 1
+            planes[1, r, col] = (other >> bit) & 1
+            planes[2, r, col] = 1.0
+
+
+def _mirror() -> Symmetry:
+    cells = np.arange(HEIGHT * WIDTH).reshape(HEIGHT, WIDTH)[:, ::-1].ravel()
+    return Symmetry("mirror", cells, np.arange(WIDTH)[::-1].copy())
+
+
+class ConnectFour(Game):
+    @property
+    def illegal_reason(self) -> str:
+        return "that column is full"
+
+    def render(self, state: np.ndarray, color: bool = False) -> str:
+        marks = {0: ".", 1: "X", 2: "O"}
+        if color:
+            marks = {0: "\033[2m.\033[0m", 1: "\033[1;31mX\033[0m", 2: "\033[1;33mO\033[0m"}
+        rows = []
+        for row in range(HEIGHT - 1, -1, -1):
+            cells = [marks[cell_of_player(state, col * COLUMN_BITS + row)] for col in range(WIDTH)]
+            rows.append("| " + " ".join(cells) + " |")
+        rows.append("+" + "-" * (2 * WIDTH + 1) + "+")
+        rows.append("  " + " ".join(str(c + 1) for c in range(WIDTH)))
+        return "\n".join(rows)
+
+
+CONNECT4 = ConnectFour(
+    name="connect4",
+    game_id=GAME_ID,
+    num_actions=WIDTH,
+    board_shape=(HEIGHT, WIDTH),
+    num_planes=NUM_PLANES,
+    max_game_length=WIDTH * HEIGHT,
+    symmetries=(Symmetry("identity", np.arange(HEIGHT * WIDTH), np.arange(WIDTH)), _mirror()),
+)

@@ -1,0 +1,121 @@
+"""Tic-tac-toe. Cell ``row * 3 + col`` (row 0 at the top) is bit ``row * 3 + col``."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from games.base import (
+    DRAW,
+    LAST_MOVER_WON,
+    OCCUPIED,
+    PLY,
+    STATUS,
+    STONES,
+    Game,
+    Symmetry,
+    cell_of_player,
+)
+
+GAME_ID = 0
+SIZE = 3
+NUM_CELLS = SIZE * SIZE
+NUM_PLANES = 3
+FULL_BOARD = (1 << NUM_CELLS) - 1
+LINES = np.array(
+    [0b000000111, 0b000111000, 0b111000000,  # rows
+     0b001001001, 0b010010010, 0b100100100,  # columns
+     0b100010001, 0b001010100],  # diagonals
+    dtype=np.int64,
+)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def has_three(stones: int) -> bool:
+    for line in LINES:
+        if stones & line == line:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def legal_mask(state, out) -> int:
+    count = 0
+    occupied = state[OCCUPIED]
+    for cell in range(NUM_CELLS):
+        legal = ((occupied >> cell) & 1) == 0
+        out[cell] = legal
+        count += legal
+    return count
+
+
+@njit(cache=True, inline="always")
+def is_legal(state, action) -> bool:
+    return ((state[OCCUPIED] >> action) & 1) == 0
+
+
+@njit(cache=True, inline="always")
+def apply_action(state, action) -> None:
+    occupied = state[OCCUPIED]
+    state[STONES] = state[STONES] ^ occupied  # the opponent is now to move
+    occupied = occupied | (1 << action)
+    state[OCCUPIED] = occupied
+    state[PLY] += 1
+    if has_three(state[STONES] ^ occupied):
+        state[STATUS] = LAST_MOVER_WON
+    elif occupied == FULL_BOARD:
+        state[STATUS] = DRAW
+
+
+@njit(cache=True, inline="always")
+def encode(state, planes) -> None:
+    """Planes: side to move's stones, opponent's stones, all ones."""
+    own = state[STONES]
+    other = state[STONES] ^ state[OCCUPIED]
+    for cell in range(NUM_CELLS):
+        planes[0, cell // SIZE, cell % SIZE] = (own >> cell) & 1
+        planes[1, cell // SIZE, cell % SIZE] = (other >> cell) & 1
+        planes[2, cell // SIZE, cell % SIZE] = 1.0
+
+
+def _symmetries() -> tuple[Symmetry, ...]:
+    board = np.arange(NUM_CELLS).reshape(SIZE, SIZE)
+    result = []
+    for flip in (False, True):
+        for turns in range(4):
+            image = np.rot90(board.T if flip else board, turns)
+            source = image.ravel().copy()
+            name = f"{'transpose+' if flip else ''}rot{90 * turns}"
+            result.append(Symmetry(name, source, source))  # actions are cells
+    return tuple(result)
+
+
+class TicTacToe(Game):
+    @property
+    def illegal_reason(self) -> str:
+        return "that cell is taken"
+
+    def render(self, state: np.ndarray, color: bool = False) -> str:
+        marks = {1: "X", 2: "O"}
+        if color:
+            marks = {1: "\033[1;31mX\033[0m", 2: "\033[1;33mO\033[0m"}
+        rows = []
+        for row in range(SIZE):
+            cells = []
+            for col in range(SIZE):
+                cell = row * SIZE + col
+                owner = cell_of_player(state, cell)
+                cells.append(marks[owner] if owner else str(cell + 1))
+            rows.append(" " + " | ".join(cells))
+        return "\n---+---+---\n".join(rows)
+
+
+TICTACTOE = TicTacToe(
+    name="tictactoe",
+    game_id=GAME_ID,
+    num_actions=NUM_CELLS,
+    board_shape=(SIZE, SIZE),
+    num_planes=NUM_PLANES,
+    max_game_length=NUM_CELLS,
+    symmetries=_symmetries(),
+)
