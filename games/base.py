@@ -57,6 +57,7 @@ class Game:
     board_shape: tuple[int, int]
     num_planes: int
     max_game_length: int
+    typical_legal_moves: float  # sets the default Dirichlet alpha (10 / this)
     symmetries: tuple[Symmetry, ...] = field(repr=False)
 
     # ---- state -------------------------------------------------------------------------
@@ -138,24 +139,27 @@ class Game:
 
         Raises ``IllegalMoveError`` naming the first offending move and its (0-based) index.
         """
+        from games import dispatch
+
         if self.num_actions > 9:
             raise NotImplementedError("single-character notation needs at most 9 actions")
-        state = self.initial_state()
-        actions: list[int] = []
-        for index, char in enumerate(moves.strip()):
-            where = f"move {index + 1} ({char!r})"
-            if not ("1" <= char <= str(self.num_actions)):
+        moves = moves.strip()
+        highest = str(self.num_actions)
+        for index, char in enumerate(moves):
+            if not "1" <= char <= highest:
                 raise IllegalMoveError(
-                    f"{where}: not a move, expected 1-{self.num_actions}", index, char
+                    f"move {index + 1} ({char!r}): not a move, expected 1-{highest}", index, char
                 )
-            action = int(char) - 1
-            if self.is_terminal(state):
-                raise IllegalMoveError(f"{where}: the game is already over", index, char)
-            if not self.legal_mask(state)[action]:
-                raise IllegalMoveError(f"{where}: {self.illegal_reason}", index, char)
-            state = self.apply(state, action)
-            actions.append(action)
-        return state, actions
+        actions = np.frombuffer(moves.encode("ascii"), dtype=np.uint8).astype(np.int64) - 49
+        state = self.initial_state()
+        outcome, index = dispatch.play_actions(self.game_id, state, actions)
+        if outcome != dispatch.PLAYED:
+            char = moves[index]
+            reason = "the game is already over" if outcome == dispatch.GAME_OVER else (
+                self.illegal_reason
+            )
+            raise IllegalMoveError(f"move {index + 1} ({char!r}): {reason}", index, char)
+        return state, actions.tolist()
 
     def format_sequence(self, actions: list[int]) -> str:
         return "".join(self.format_move(a) for a in actions)

@@ -121,6 +121,7 @@ CONNECT4 = ConnectFour(
     num_actions=WIDTH,
     board_shape=(HEIGHT, WIDTH),
     num_planes=NUM_PLANES,
+    typical_legal_moves=7.0,
     max_game_length=WIDTH * HEIGHT,
     symmetries=(Symmetry("identity", np.arange(HEIGHT * WIDTH), np.arange(WIDTH)), _mirror()),
 )

@@ -43,3 +43,23 @@ def encode(game_id, state, planes) -> None:
         connect4.encode(state, planes)
     else:
         tictactoe.encode(state, planes)
+
+
+# ---- generic helpers built on the entry points above --------------------------------------
+
+PLAYED, ILLEGAL_MOVE, GAME_OVER = 0, 1, 2
+
+
+@njit(cache=True)
+def play_actions(game_id, state, actions) -> tuple[int, int]:
+    """Play ``actions`` in place, stopping at the first that cannot be played.
+
+    Returns ``(PLAYED, -1)`` or ``(ILLEGAL_MOVE | GAME_OVER, index of the offending action)``.
+    """
+    for index in range(actions.shape[0]):
+        if state[3] != 0:
+            return GAME_OVER, index
+        if not is_legal(game_id, state, actions[index]):
+            return ILLEGAL_MOVE, index
+        apply_action(game_id, state, actions[index])
+    return PLAYED, -1

@@ -116,6 +116,7 @@ TICTACTOE = TicTacToe(
     num_actions=NUM_CELLS,
     board_shape=(SIZE, SIZE),
     num_planes=NUM_PLANES,
+    typical_legal_moves=5.0,
     max_game_length=NUM_CELLS,
     symmetries=_symmetries(),
 )

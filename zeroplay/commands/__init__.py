@@ -1,0 +1,1 @@
+"""Implementations of the CLI subcommands, each imported only when its command runs."""

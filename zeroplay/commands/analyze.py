@@ -1,0 +1,63 @@
+"""``zeroplay analyze``: a line-oriented JSON protocol for programs that drive the engine."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import TextIO
+
+from games import IllegalMoveError, get_game
+from zeroplay.agents import Agent, AgentSpecError, make_agent
+
+
+def analyze_line(game, agent: Agent, line: str) -> dict:
+    """The JSON object for one input line."""
+    moves = line.strip()
+    try:
+        state, _ = game.play_sequence(moves)
+    except IllegalMoveError as error:
+        return {"moves": moves, "error": str(error)}
+    terminal = game.is_terminal(state)
+    record = {
+        "moves": moves,
+        "to_move": game.to_move(state),
+        "legal": [] if terminal else [game.format_move(a) for a in game.legal_actions(state)],
+        "terminal": terminal,
+        "winner": game.winner(state),
+        "best": None,
+    }
+    if terminal:
+        return record
+    analysis = agent.analyze(state)
+    record["best"] = game.format_move(analysis.best)
+    if analysis.visits is not None:
+        record["visits"] = {
+            game.format_move(a): int(n) for a, n in enumerate(analysis.visits) if n > 0
+        }
+    if analysis.policy is not None and agent.name != "random":
+        record["policy"] = {
+            game.format_move(a): round(float(p), 4)
+            for a, p in enumerate(analysis.policy)
+            if p > 0
+        }
+    if analysis.value is not None:
+        record["value"] = round(float(analysis.value), 4)
+    return record
+
+
+def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
+    for line in lines:
+        out.write(json.dumps(analyze_line(game, agent, line)) + "\n")
+        out.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    game = get_game(args.game)
+    try:
+        agent = make_agent(args.agent, game, seed=args.seed)
+    except AgentSpecError as error:
+        print(f"zeroplay analyze: error: {error}", file=sys.stderr)
+        return 2
+    serve(game, agent, sys.stdin, sys.stdout)
+    return 0

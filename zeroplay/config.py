@@ -1,0 +1,58 @@
+"""Search settings: one typed place, passed to compiled code as a NamedTuple of scalars."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+
+class SearchParams(NamedTuple):
+    """The compiled search's view of ``SearchConfig`` (numba takes NamedTuples, cached)."""
+
+    c_puct: float
+    fpu_value: float
+    fpu_relative: bool
+    dirichlet_alpha: float
+    dirichlet_epsilon: float
+    virtual_loss: float
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """PUCT search settings.
+
+    ``fpu_value`` is the Q given to an unvisited child: the parent's Q plus ``fpu_value`` when
+    ``fpu_relative`` (e.g. -0.25, a reduction), else ``fpu_value`` itself (e.g. 1.0: try every
+    move once before trusting values, as rollout UCT does). ``dirichlet_alpha`` None means
+    10 / (typical number of legal moves), the scaling AlphaZero's 0.3 for chess implies.
+    """
+
+    simulations: int = 200
+    c_puct: float = 1.5
+    fpu_value: float = -0.25
+    fpu_relative: bool = True
+    dirichlet_alpha: float | None = None
+    dirichlet_epsilon: float = 0.0  # 0: no root noise (play); self-play sets 0.25
+    virtual_loss: float = 1.0
+    leaves_per_tree: int = 1  # >1 gathers several leaves a tree per batch (virtual loss)
+    reuse_tree: bool = True
+
+    def params(self, typical_legal_moves: float) -> SearchParams:
+        alpha = self.dirichlet_alpha
+        if alpha is None:
+            alpha = 10.0 / typical_legal_moves
+        return SearchParams(
+            float(self.c_puct),
+            float(self.fpu_value),
+            bool(self.fpu_relative),
+            float(alpha),
+            float(self.dirichlet_epsilon),
+            float(self.virtual_loss),
+        )
+
+    def with_(self, **changes) -> SearchConfig:
+        return replace(self, **changes)
+
+
+# Rollout values are noisy and unbiased: explore more, and try every move before judging it.
+ROLLOUT_SEARCH = SearchConfig(simulations=1000, c_puct=3.0, fpu_value=1.0, fpu_relative=False)

@@ -1,0 +1,64 @@
+"""Random playouts in compiled code: the rollout evaluator and the rules benchmark use them."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from games import dispatch
+from games.base import LAST_MOVER_WON, PLY, STATE_SIZE, STATUS
+from zeroplay import rng as rng_mod
+
+MAX_ACTIONS = 64  # scratch size for legal masks; every game here has fewer actions
+
+
+@njit(cache=True)
+def random_action(game_id, state, rng, slot, legal) -> int:
+    """A legal action chosen uniformly (``legal`` is scratch space)."""
+    count = dispatch.legal_mask(game_id, state, legal)
+    pick = rng_mod.below(rng, slot, count)
+    for action in range(legal.shape[0]):
+        if legal[action]:
+            if pick == 0:
+                return action
+            pick -= 1
+    return -1
+
+
+@njit(cache=True)
+def playout(game_id, num_actions, state, rng, slot) -> float:
+    """Play uniformly random moves from ``state`` (left unchanged) to the end.
+
+    Returns the result from the view of the side to move at ``state``: 1 win, 0 draw, -1 loss.
+    """
+    work = state.copy()
+    legal = np.zeros(num_actions, dtype=np.bool_)
+    start_ply = work[PLY]
+    while work[STATUS] == 0:
+        dispatch.apply_action(game_id, work, random_action(game_id, work, rng, slot, legal))
+    if work[STATUS] != LAST_MOVER_WON:
+        return 0.0
+    # The last mover won: good for us iff we made the last move, i.e. odd plies since start.
+    return 1.0 if (work[PLY] - start_ply) % 2 == 1 else -1.0
+
+
+@njit(cache=True)
+def playout_many(game_id, num_actions, count, seed_state):
+    """``count`` random games from the empty board; returns (moves played, results sum).
+
+    Used to benchmark the rules: every move is a legal-mask computation, a random choice and
+    an apply, all in compiled code.
+    """
+    rng = np.empty(1, dtype=np.uint64)
+    rng[0] = seed_state
+    state = np.zeros(STATE_SIZE, dtype=np.int64)
+    legal = np.zeros(num_actions, dtype=np.bool_)
+    moves = 0
+    result_sum = 0.0
+    for _ in range(count):
+        state[:] = 0
+        while state[STATUS] == 0:
+            dispatch.apply_action(game_id, state, random_action(game_id, state, rng, 0, legal))
+        moves += state[PLY]
+        result_sum += 1.0 if state[STATUS] == LAST_MOVER_WON else 0.0
+    return moves, result_sum

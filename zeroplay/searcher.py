@@ -1,0 +1,102 @@
+"""The Python face of the search: B game slots, each with its own tree, searched together."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from games import Game
+from zeroplay import search, tree
+from zeroplay.config import SearchConfig
+from zeroplay.evaluators import Evaluator
+from zeroplay.rng import make_seeds
+
+
+class Searcher:
+    """Runs batched PUCT searches over ``num_trees`` game slots with one evaluator.
+
+    The interpreter does a constant amount of work per batch of leaves: all tree walking,
+    expansion and backup happens in compiled code (``zeroplay.search``).
+    """
+
+    def __init__(
+        self,
+        game: Game,
+        evaluator: Evaluator,
+        config: SearchConfig,
+        num_trees: int = 1,
+        seed: int = 0,
+    ):
+        self.game = game
+        self.evaluator = evaluator
+        self.config = config
+        self.params = config.params(game.typical_legal_moves)
+        per_search = (config.simulations + 1) * game.num_actions + 1
+        capacity = 2 * per_search if config.reuse_tree else per_search
+        self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
+        batch = num_trees * max(1, config.leaves_per_tree)
+        self.leaves = search.make_leaf_buffer(
+            batch, game.num_actions, (game.num_planes, *game.board_shape)
+        )
+        self._visits = np.zeros(game.num_actions, dtype=np.int32)
+        self.num_trees = num_trees
+
+    # ---- roots ----------------------------------------------------------------------------
+    def set_root(self, slot: int, state: np.ndarray) -> None:
+        tree.reset_root(self.tree, slot, state)
+
+    def advance(self, slot: int, action: int, next_state: np.ndarray) -> None:
+        """The game in ``slot`` moved on by ``action`` to ``next_state``: keep the subtree."""
+        if self.config.reuse_tree:
+            tree.advance(self.tree, slot, action, next_state)
+        else:
+            tree.reset_root(self.tree, slot, next_state)
+
+    # ---- searching ------------------------------------------------------------------------
+    def search(
+        self, slots: np.ndarray, simulations: int | None = None, add_noise: bool = False
+    ) -> None:
+        """Run ``simulations`` (default: the config's) more simulations in each slot's tree."""
+        slots = np.asarray(slots, dtype=np.int64)
+        target = self.config.simulations if simulations is None else simulations
+        leaves_per_tree = max(1, self.config.leaves_per_tree)
+        search.begin_search(self.tree, slots, add_noise, self.params)
+        kind = self.evaluator.compiled_kind
+        gid = self.game.game_id
+        if kind is not None:
+            search.run_compiled(gid, kind, self.tree, slots, target, leaves_per_tree,
+                                self.params, self.leaves)
+            return
+        planes = bool(self.evaluator.needs_planes)
+        while True:
+            count = search.select_leaves(gid, self.tree, slots, target, leaves_per_tree,
+                                         self.params, self.leaves, planes)
+            if count == 0:
+                return
+            priors, values = self.evaluator.evaluate(
+                self.game,
+                self.leaves.planes[:count],
+                self.leaves.legal[:count],
+                self.leaves.state[:count],
+            )
+            search.expand_and_backup(gid, self.tree, count, self.leaves,
+                                     np.ascontiguousarray(priors, dtype=np.float32),
+                                     np.ascontiguousarray(values, dtype=np.float32), self.params)
+
+    # ---- results --------------------------------------------------------------------------
+    def choose(self, slot: int, temperature: float = 0.0) -> int:
+        return int(search.choose_action(self.tree, slot, temperature))
+
+    def visit_counts(self, slot: int) -> np.ndarray:
+        visits = np.zeros(self.game.num_actions, dtype=np.int64)
+        search.root_visits(self.tree, slot, self._visits)
+        visits[:] = self._visits
+        return visits
+
+    def value(self, slot: int) -> float:
+        return float(search.root_value(self.tree, slot))
+
+    def root_solved(self, slot: int) -> int | None:
+        """The proven result for the side to move at the root (1, 0, -1), or None."""
+        if not self.tree.solved[slot, 0]:
+            return None
+        return -int(self.tree.solved_value[slot, 0])

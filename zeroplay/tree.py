@@ -1,0 +1,150 @@
+"""Storage for a batch of search trees in preallocated arrays (no Python object per node).
+
+Node 0 of every tree is its root. A node's children are one contiguous block
+``first_child .. first_child + num_children - 1`` allocated when the node is expanded, each
+child with the state reached by its action. ``value_sum`` and ``solved_value`` are from the
+view of the player who moved *into* the node (the parent's side to move), so a parent picks
+the child with the best ``value_sum / visits`` directly and values flip sign on the way up.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from games.base import LAST_MOVER_WON, ONGOING, STATE_SIZE, STATUS
+
+
+class Tree(NamedTuple):
+    """Arrays of B trees of up to ``capacity`` nodes: ``[tree]`` or ``[tree, node]``."""
+
+    state: np.ndarray  # (B, M, STATE_SIZE) int64
+    parent: np.ndarray  # (B, M) int32
+    action: np.ndarray  # (B, M) int16: the move that leads here
+    first_child: np.ndarray  # (B, M) int32, -1 until expanded
+    num_children: np.ndarray  # (B, M) int16
+    visits: np.ndarray  # (B, M) int32 (virtual visits included while a leaf is pending)
+    value_sum: np.ndarray  # (B, M) float64
+    prior: np.ndarray  # (B, M) float32
+    solved: np.ndarray  # (B, M) bool: exact result known (terminal or MCTS-solver)
+    solved_value: np.ndarray  # (B, M) int8: that result, -1 / 0 / 1
+    pending: np.ndarray  # (B, M) bool: a leaf waiting for its evaluation
+    node_count: np.ndarray  # (B,) int32
+    rng: np.ndarray  # (B,) uint64: each tree's random stream
+    noise_pending: np.ndarray  # (B,) bool: mix Dirichlet noise into the root when expanded
+    simulations: np.ndarray  # (B,) int32: simulations finished in the current search
+    in_flight: np.ndarray  # (B,) int32: leaves handed out and not yet backed up
+
+
+def make_tree(num_trees: int, capacity: int, seeds: np.ndarray) -> Tree:
+    B, M = num_trees, capacity
+    return Tree(
+        state=np.zeros((B, M, STATE_SIZE), dtype=np.int64),
+        parent=np.full((B, M), -1, dtype=np.int32),
+        action=np.full((B, M), -1, dtype=np.int16),
+        first_child=np.full((B, M), -1, dtype=np.int32),
+        num_children=np.zeros((B, M), dtype=np.int16),
+        visits=np.zeros((B, M), dtype=np.int32),
+        value_sum=np.zeros((B, M), dtype=np.float64),
+        prior=np.zeros((B, M), dtype=np.float32),
+        solved=np.zeros((B, M), dtype=np.bool_),
+        solved_value=np.zeros((B, M), dtype=np.int8),
+        pending=np.zeros((B, M), dtype=np.bool_),
+        node_count=np.ones(B, dtype=np.int32),
+        rng=np.asarray(seeds, dtype=np.uint64).copy(),
+        noise_pending=np.zeros(B, dtype=np.bool_),
+        simulations=np.zeros(B, dtype=np.int32),
+        in_flight=np.zeros(B, dtype=np.int32),
+    )
+
+
+@njit(cache=True, inline="always")
+def init_node(tree, b, node, parent, action, prior) -> None:
+    tree.parent[b, node] = parent
+    tree.action[b, node] = action
+    tree.first_child[b, node] = -1
+    tree.num_children[b, node] = 0
+    tree.visits[b, node] = 0
+    tree.value_sum[b, node] = 0.0
+    tree.prior[b, node] = prior
+    tree.pending[b, node] = False
+    status = tree.state[b, node, STATUS]
+    tree.solved[b, node] = status != ONGOING
+    # A finished game is a win for the player who moved into it, or a draw.
+    tree.solved_value[b, node] = 1 if status == LAST_MOVER_WON else 0
+
+
+@njit(cache=True)
+def reset_root(tree, b, state) -> None:
+    """Make tree ``b`` a lone root at ``state``."""
+    tree.state[b, 0, :] = state
+    init_node(tree, b, 0, -1, -1, 1.0)
+    tree.node_count[b] = 1
+
+
+@njit(cache=True)
+def find_child(tree, b, node, action) -> int:
+    start = tree.first_child[b, node]
+    if start < 0:
+        return -1
+    for child in range(start, start + tree.num_children[b, node]):
+        if tree.action[b, child] == action:
+            return child
+    return -1
+
+
+@njit(cache=True)
+def reroot(tree, b, new_root) -> None:
+    """Keep only the subtree below ``new_root``, compacted so that it becomes node 0.
+
+    Breadth-first copy into scratch arrays keeps each child block contiguous.
+    """
+    count = 0
+    order = np.empty(tree.node_count[b], dtype=np.int32)  # old index, in new order
+    new_index = np.full(tree.node_count[b], -1, dtype=np.int32)
+    order[0] = new_root
+    new_index[new_root] = 0
+    count = 1
+    head = 0
+    while head < count:
+        old = order[head]
+        head += 1
+        start = tree.first_child[b, old]
+        if start >= 0:
+            for child in range(start, start + tree.num_children[b, old]):
+                order[count] = child
+                new_index[child] = count
+                count += 1
+    fields_i32 = (tree.parent, tree.first_child, tree.visits)
+    for arr in fields_i32:
+        scratch = arr[b, order[:count]].copy()
+        arr[b, :count] = scratch
+    tree.action[b, :count] = tree.action[b, order[:count]].copy()
+    tree.num_children[b, :count] = tree.num_children[b, order[:count]].copy()
+    tree.value_sum[b, :count] = tree.value_sum[b, order[:count]].copy()
+    tree.prior[b, :count] = tree.prior[b, order[:count]].copy()
+    tree.solved[b, :count] = tree.solved[b, order[:count]].copy()
+    tree.solved_value[b, :count] = tree.solved_value[b, order[:count]].copy()
+    tree.pending[b, :count] = False
+    states = tree.state[b, order[:count]].copy()
+    tree.state[b, :count] = states
+    for node in range(count):
+        if tree.parent[b, node] >= 0:
+            tree.parent[b, node] = new_index[tree.parent[b, node]]
+        if tree.first_child[b, node] >= 0:
+            tree.first_child[b, node] = new_index[tree.first_child[b, node]]
+    tree.parent[b, 0] = -1
+    tree.action[b, 0] = -1
+    tree.node_count[b] = count
+
+
+@njit(cache=True)
+def advance(tree, b, action, next_state) -> None:
+    """Move tree ``b``'s root along ``action`` (tree reuse), or start afresh at ``next_state``."""
+    child = find_child(tree, b, 0, action)
+    if child < 0:
+        reset_root(tree, b, next_state)
+    else:
+        reroot(tree, b, child)
