@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from games import Game
+from zeroplay.names import AGENT_HELP
 
 
 class AgentSpecError(ValueError):
@@ -67,14 +68,111 @@ class RandomAgent(Agent):
         return Analysis(best=int(self.rng.choice(actions)), policy=legal / legal.sum())
 
 
-AGENT_HELP = (
-    "random | mcts:N (rollout MCTS with N simulations a move) | perfect (tic-tac-toe only)"
-)
+class PerfectAgent(Agent):
+    """Exact minimax, random among the optimal moves (small games only)."""
+
+    name = "perfect"
+
+    def __init__(self, game: Game, seed: int | None = None):
+        from zeroplay.perfect import Solver
+
+        super().__init__(game)
+        self.solver = Solver(game)
+        self.rng = np.random.default_rng(seed)
+
+    def analyze(self, state: np.ndarray) -> Analysis:
+        optimal = self.solver.optimal_actions(state)
+        policy = np.zeros(self.game.num_actions)
+        policy[optimal] = 1.0 / len(optimal)
+        return Analysis(
+            best=int(self.rng.choice(optimal)),
+            policy=policy,
+            value=float(self.solver.value(state)),
+        )
 
 
-def make_agent(spec: str, game: Game, seed: int | None = None) -> Agent:
-    """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none."""
+class SearchAgent(Agent):
+    """PUCT search with any evaluator; one tree per concurrent game, reused between moves."""
+
+    def __init__(self, game: Game, evaluator, config, seed: int | None = None, name: str = ""):
+        super().__init__(game)
+        self.evaluator = evaluator
+        self.config = config
+        self.seed = 0 if seed is None else seed
+        self.name = name or f"search:{config.simulations}"
+        self.temperature = 0.0
+        self.searcher = None
+        self.reset(1)
+
+    def reset(self, num_games: int) -> None:
+        from zeroplay.searcher import Searcher
+
+        if self.searcher is None or self.searcher.num_trees != num_games:
+            self.searcher = Searcher(
+                self.game, self.evaluator, self.config, num_games, seed=self.seed
+            )
+        self._roots = [None] * num_games  # the state each tree's root holds, if any
+
+    def _place_roots(self, slots, states) -> None:
+        for slot, state in zip(slots, states, strict=True):
+            root = self._roots[slot]
+            if root is None or not np.array_equal(root, state):
+                self.searcher.set_root(int(slot), state)
+                self._roots[slot] = state.copy()
+
+    def act(self, slots: np.ndarray, states: np.ndarray) -> np.ndarray:
+        self._place_roots(slots, states)
+        self.searcher.search(slots)
+        return np.array([self.searcher.choose(int(s), self.temperature) for s in slots])
+
+    def observe(self, slots: np.ndarray, actions: np.ndarray) -> None:
+        for slot, action in zip(slots, actions, strict=True):
+            root = self._roots[slot]
+            if root is None:
+                continue
+            child = self.game.apply(root, int(action))
+            if self.game.is_terminal(child):
+                self._roots[slot] = None
+                continue
+            self.searcher.advance(int(slot), int(action), child)
+            self._roots[slot] = child
+
+    def analyze(self, state: np.ndarray) -> Analysis:
+        self._place_roots([0], [state])
+        self.searcher.search(np.array([0]))
+        visits = self.searcher.visit_counts(0)
+        best = self.searcher.choose(0, self.temperature)
+        solved = self.searcher.root_solved(0)
+        value = self.searcher.value(0) if solved is None else float(solved)
+        return Analysis(best=best, policy=visits / max(1, visits.sum()), value=value,
+                        visits=visits)
+
+
+def rollout_mcts(game: Game, simulations: int, seed: int | None = None) -> SearchAgent:
+    from zeroplay.config import ROLLOUT_SEARCH
+    from zeroplay.evaluators import RolloutEvaluator
+
+    config = ROLLOUT_SEARCH.with_(simulations=simulations)
+    return SearchAgent(game, RolloutEvaluator(), config, seed, name=f"mcts:{simulations}")
+
+
+def make_agent(
+    spec: str, game: Game, seed: int | None = None, simulations: int | None = None
+) -> Agent:
+    """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
+
+    ``simulations`` overrides the spelling's simulation count (``--sims``).
+    """
     spec = spec.strip()
     if spec == "random":
         return RandomAgent(game, seed)
+    if spec == "perfect":
+        if game.name != "tictactoe":
+            raise AgentSpecError(f"'perfect' plays tic-tac-toe only, not {game.name}")
+        return PerfectAgent(game, seed)
+    if spec.startswith("mcts"):
+        count = spec[4:].lstrip(":") or "1000"
+        if not count.isdigit() or int(count) < 1:
+            raise AgentSpecError(f"bad agent {spec!r}: expected mcts:N with N >= 1")
+        return rollout_mcts(game, simulations or int(count), seed)
     raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP})")

@@ -8,8 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from zeroplay import __version__
-
-GAME_NAMES = ("tictactoe", "connect4")  # checked against games.GAMES by the tests
+from zeroplay.names import AGENT_HELP, GAME_NAMES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,10 +45,82 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_game(analyze)
     analyze.add_argument(
-        "--agent", default="random", help="who picks 'best' (default: %(default)s)"
+        "--agent", default="random", help=f"who picks 'best': {AGENT_HELP} (default: %(default)s)"
     )
+    _add_sims(analyze)
     analyze.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
+
+    play = commands.add_parser(
+        "play",
+        help="play against the engine in the terminal",
+        description=(
+            "Play a game against an agent in the terminal. Type a move number, or 'undo', "
+            "'hint', 'help', 'quit'. With input piped in, plays the moves given and stops at "
+            "end of input."
+        ),
+    )
+    play.add_argument("--human", action="store_true", help="a human plays one side (default)")
+    _add_game(play)
+    play.add_argument(
+        "--agent", default=None, help=f"the engine: {AGENT_HELP} (default: mcts:1000)"
+    )
+    order = play.add_mutually_exclusive_group()
+    order.add_argument("--human-first", dest="human_first", action="store_true", default=True,
+                       help="you move first (default)")
+    order.add_argument("--human-second", dest="human_first", action="store_false",
+                       help="the engine moves first")
+    _add_sims(play)
+    play.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
+    play.add_argument("--no-color", action="store_true", help="plain letters, no colours")
+
+    arena = commands.add_parser(
+        "arena",
+        help="play a match between two agents",
+        description=(
+            "Play a match of A against B. Colours alternate every game; each colour-swapped "
+            "pair of games starts from its own random opening. Reports A's wins, draws, "
+            "losses, score and the Elo difference with a 95%% interval."
+        ),
+    )
+    arena.add_argument("agent_a", metavar="A", help=f"first agent: {AGENT_HELP}")
+    arena.add_argument("agent_b", metavar="B", help="second agent (same spellings)")
+    _add_game(arena)
+    arena.add_argument("--games", type=_positive, default=100, help="games (default 100)")
+    arena.add_argument("--opening-moves", type=_non_negative, default=None,
+                       help="random moves that open each pair (default: 2, tic-tac-toe 0)")
+    _add_sims(arena)
+    arena.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    arena.add_argument("--json", action="store_true", help="print one JSON object")
+
+    bench = commands.add_parser(
+        "bench",
+        help="measure search speed (and compare with OpenSpiel's C++ MCTS if installed)",
+        description=(
+            "Measure simulations per second: the tree alone (uniform evaluator, batched), "
+            "rollout MCTS, and OpenSpiel's C++ MCTSBot doing the same work in the same run "
+            "(pip install 'zeroplay[bench]')."
+        ),
+    )
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
     return parser
+
+
+def _positive(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return int(text)
+
+
+def _non_negative(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return int(text)
+
+
+def _add_sims(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sims", type=_positive, default=None,
+                        help="simulations a move for searching agents (overrides mcts:N)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -61,8 +132,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "analyze":
             from zeroplay.commands.analyze import run
-
-            return run(args)
+        elif args.command == "play":
+            from zeroplay.commands.play import run
+        elif args.command == "arena":
+            from zeroplay.commands.arena import run
+        elif args.command == "bench":
+            from zeroplay.commands.bench import run
+        else:
+            parser.error(f"unknown command {args.command}")
+        return run(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -70,8 +148,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader went away (e.g. `| head`): stop quietly, as Unix tools do.
         sys.stderr.close()
         return 0
-    parser.error(f"unknown command {args.command}")
-    return 2
 
 
 if __name__ == "__main__":

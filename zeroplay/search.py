@@ -57,7 +57,7 @@ def make_leaf_buffer(size: int, num_actions: int, plane_shape: tuple[int, ...]) 
 # ---- selection -----------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def select_child(tree, b, node, params) -> int:
     """The child of ``node`` with the highest PUCT score, never a proven loss if avoidable."""
     start = tree.first_child[b, node]
@@ -100,7 +100,7 @@ def _add_virtual_loss(tree, b, node, params) -> None:
     tree.value_sum[b, node] -= params.virtual_loss
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _undo_virtual_loss(tree, b, leaf, params) -> None:
     node = leaf
     while node >= 0:
@@ -109,7 +109,7 @@ def _undo_virtual_loss(tree, b, leaf, params) -> None:
         node = tree.parent[b, node]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _try_prove(tree, b, node) -> bool:
     """Mark ``node`` solved if its children decide it; True if it became solved."""
     start = tree.first_child[b, node]
@@ -131,7 +131,7 @@ def _try_prove(tree, b, node) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def backup(tree, b, leaf, value, newly_solved, params) -> None:
     """Back ``value`` (the leaf's side to move's view) up to the root, removing the virtual loss
     put down by the walk, and propagate a new proof as far as it decides ancestors."""
@@ -145,7 +145,7 @@ def backup(tree, b, leaf, value, newly_solved, params) -> None:
         value = -value
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _walk(tree, b, params) -> int:
     """Descend from the root with virtual loss; return the node where the walk stops."""
     node = 0
@@ -207,7 +207,7 @@ def _mix_root_noise(tree, b, params) -> None:
         tree.prior[b, child] = (1.0 - eps) * tree.prior[b, child] + eps * noise[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def expand(game_id, tree, b, node, legal, priors, params) -> bool:
     """Create the children of ``node`` (priors renormalised over legal moves). Returns whether
     the node became solved because a child is terminal. A full tree leaves the node a leaf."""

@@ -55,7 +55,7 @@ def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
     try:
-        agent = make_agent(args.agent, game, seed=args.seed)
+        agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
     except AgentSpecError as error:
         print(f"zeroplay analyze: error: {error}", file=sys.stderr)
         return 2

@@ -1,0 +1,268 @@
+"""The batched PUCT search: invariants, reproducibility, batching, solver, tactics, tree reuse."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from games import CONNECT4, TICTACTOE
+from zeroplay import rng as rng_mod
+from zeroplay import search
+from zeroplay.agents import make_agent, rollout_mcts
+from zeroplay.arena import play_match
+from zeroplay.config import ROLLOUT_SEARCH, SearchConfig
+from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.searcher import Searcher
+
+
+class PythonUniform:
+    """The uniform evaluator, but called from Python once per batch (the network's path)."""
+
+    compiled_kind = None
+    needs_planes = True
+
+    def __init__(self):
+        self.batches = 0
+
+    def evaluate(self, game, planes, legal, states):
+        self.batches += 1
+        assert planes.shape[1:] == (game.num_planes, *game.board_shape)
+        return UniformEvaluator().evaluate(game, planes, legal, states)
+
+
+def searched(game, moves, evaluator, config, seed=0):
+    searcher = Searcher(game, evaluator, config, 1, seed=seed)
+    state, _ = game.play_sequence(moves)
+    searcher.set_root(0, state)
+    searcher.search(np.array([0]))
+    return searcher
+
+
+@pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
+@pytest.mark.parametrize("leaves_per_tree", [1, 4])
+@pytest.mark.parametrize("evaluator", [UniformEvaluator(), RolloutEvaluator()],
+                         ids=["uniform", "rollout"])
+def test_visit_counts_sum_to_simulations(game, leaves_per_tree, evaluator):
+    config = ROLLOUT_SEARCH.with_(simulations=300, leaves_per_tree=leaves_per_tree)
+    searcher = searched(game, "", evaluator, config)
+    assert searcher.visit_counts(0).sum() == 300
+    tree = searcher.tree
+    used = tree.node_count[0]
+    # Every expanded node's visits are 1 (its own evaluation) + its children's visits,
+    # except solved nodes, whose later visits stop at them.
+    for node in range(used):
+        start, count = tree.first_child[0, node], tree.num_children[0, node]
+        if start >= 0 and not tree.solved[0, node]:
+            assert tree.visits[0, node] == 1 + tree.visits[0, start:start + count].sum()
+    assert not tree.pending[0, :used].any()
+
+
+@pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
+def test_values_stay_in_range(game):
+    searcher = searched(game, "", RolloutEvaluator(), ROLLOUT_SEARCH.with_(simulations=2000))
+    tree = searcher.tree
+    visited = tree.visits[0, : tree.node_count[0]] > 0
+    q = tree.value_sum[0, : tree.node_count[0]][visited] / tree.visits[0, : tree.node_count[0]][
+        visited
+    ]
+    assert q.size > 100
+    assert np.all(q >= -1.0) and np.all(q <= 1.0)
+    assert -1.0 <= searcher.value(0) <= 1.0
+    priors = tree.prior[0, 1 : tree.node_count[0]]
+    assert np.all(priors >= 0) and np.all(priors <= 1)
+
+
+def test_same_seed_same_search_and_other_seed_differs():
+    config = ROLLOUT_SEARCH.with_(simulations=500, dirichlet_epsilon=0.25)
+    runs = []
+    for seed in (3, 3, 4):
+        s = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=seed)
+        s.set_root(0, CONNECT4.initial_state())
+        s.search(np.array([0]), add_noise=True)
+        runs.append((s.visit_counts(0), s.tree.prior[0, 1:8].copy()))
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert np.array_equal(runs[0][1], runs[1][1])
+    assert not np.array_equal(runs[0][1], runs[2][1])
+
+
+def test_batched_trees_equal_separate_searches():
+    openings = ["", "4", "44", "4453", "1234567", "7654321"]
+    config = ROLLOUT_SEARCH.with_(simulations=400, leaves_per_tree=2, dirichlet_epsilon=0.25)
+    batched = Searcher(CONNECT4, RolloutEvaluator(), config, len(openings), seed=11)
+    seeds = batched.tree.rng.copy()
+    for slot, moves in enumerate(openings):
+        batched.set_root(slot, CONNECT4.play_sequence(moves)[0])
+    batched.search(np.arange(len(openings)), add_noise=True)
+    for slot, moves in enumerate(openings):
+        alone = Searcher(CONNECT4, RolloutEvaluator(), config, 1)
+        alone.tree.rng[0] = seeds[slot]
+        alone.set_root(0, CONNECT4.play_sequence(moves)[0])
+        alone.search(np.array([0]), add_noise=True)
+        assert np.array_equal(alone.visit_counts(0), batched.visit_counts(slot)), moves
+        assert alone.value(0) == batched.value(slot)
+
+
+@pytest.mark.parametrize("leaves_per_tree", [1, 3])
+def test_python_evaluator_path_equals_compiled_path(leaves_per_tree):
+    config = SearchConfig(simulations=300, leaves_per_tree=leaves_per_tree)
+    python_eval = PythonUniform()
+    via_python = Searcher(CONNECT4, python_eval, config, 4, seed=5)
+    compiled = Searcher(CONNECT4, UniformEvaluator(), config, 4, seed=5)
+    for s in (via_python, compiled):
+        for slot, moves in enumerate(["", "4", "4444", "123"]):
+            s.set_root(slot, CONNECT4.play_sequence(moves)[0])
+        s.search(np.arange(4))
+    for slot in range(4):
+        assert np.array_equal(via_python.visit_counts(slot), compiled.visit_counts(slot))
+    # One evaluator call per batch of leaves, not per simulation.
+    assert python_eval.batches <= 300 // leaves_per_tree + 2
+    assert python_eval.batches >= 300 // leaves_per_tree
+
+
+# Hand-made Connect Four tactics, side to move must win at once or block the only threat.
+# Blocks: every other move lets the opponent win at once (checked when the list was made).
+WIN_NOW = [("445566", {2, 6}), ("121212", {0}), ("1213146", {4})]
+BLOCK = [("17273", {3}), ("12131", {0}), ("646744675423112", {5})]
+
+
+@pytest.mark.parametrize("moves,expected", WIN_NOW)
+def test_mcts_takes_an_immediate_win(moves, expected):
+    agent = rollout_mcts(CONNECT4, 200, seed=1)
+    state, _ = CONNECT4.play_sequence(moves)
+    for _ in range(5):
+        agent.reset(1)
+        analysis = agent.analyze(state)
+        assert analysis.best in expected
+        assert analysis.value == 1.0  # proven by the solver
+
+
+@pytest.mark.parametrize("moves,expected", BLOCK)
+def test_mcts_blocks_the_opponents_immediate_win(moves, expected):
+    agent = rollout_mcts(CONNECT4, 200, seed=1)
+    state, _ = CONNECT4.play_sequence(moves)
+    for _ in range(5):
+        agent.reset(1)
+        assert agent.analyze(state).best in expected
+
+
+# Positions from Pascal Pons' Connect Four test set Test_L3_R1 with their solver scores
+# (sign: side to move wins / draw / loses with perfect play).
+ENDGAMES = [
+    ("736735536662233125221645231174161747474", 1),
+    ("725172145435745137634624647321363226765", 1),
+    ("11617255152412223243461443755", 3),
+    ("75334656563423645523244164617532721772", -1),
+    ("57257376776735643232134132244416512466", -1),
+    ("12156756715535615116237724723", -2),
+    ("76642741435573447574271232313253652656111", 0),
+    ("74664616452547232271726175675453511341323", 0),
+]
+
+
+@pytest.mark.parametrize("moves,score", ENDGAMES)
+def test_solver_proves_endgames(moves, score):
+    agent = rollout_mcts(CONNECT4, 20000, seed=2)
+    state, _ = CONNECT4.play_sequence(moves)
+    analysis = agent.analyze(state)
+    assert agent.searcher.root_solved(0) == int(np.sign(score))
+    assert analysis.value == float(np.sign(score))
+    child_values = agent.searcher.tree.solved_value[0, 1:1 + np.count_nonzero(
+        CONNECT4.legal_mask(state))]
+    if score > 0:  # the move chosen must be one of the proven wins
+        tree = agent.searcher.tree
+        chosen = next(c for c in range(1, 1 + len(child_values))
+                  if tree.action[0, c] == analysis.best)
+        assert tree.solved[0, chosen] and tree.solved_value[0, chosen] == 1
+
+
+def test_never_plays_a_proven_loss_when_another_move_exists():
+    # Side to move (O) must block column 4; every other move loses at once.
+    agent = rollout_mcts(CONNECT4, 2000, seed=4)
+    state, _ = CONNECT4.play_sequence("17273")
+    agent.analyze(state)
+    tree = agent.searcher.tree
+    for temperature in (0.0, 1.0, 5.0):
+        for _ in range(20):
+            action = int(search.choose_action(tree, 0, temperature))
+            child = next(c for c in range(1, 8) if tree.action[0, c] == action)
+            assert not (tree.solved[0, child] and tree.solved_value[0, child] == -1)
+
+
+def test_full_tree_keeps_searching():
+    config = ROLLOUT_SEARCH.with_(simulations=2000, reuse_tree=False)
+    searcher = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
+    small = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
+    # Shrink the second tree to 50 nodes by rebuilding it with a tiny capacity.
+    from zeroplay.tree import make_tree
+
+    small.tree = make_tree(1, 50, small.tree.rng)
+    for s in (searcher, small):
+        s.set_root(0, CONNECT4.initial_state())
+        s.search(np.array([0]))
+        assert s.visit_counts(0).sum() == 2000
+    assert small.tree.node_count[0] <= 50
+    assert searcher.tree.node_count[0] > 50
+
+
+def test_tree_reuse_keeps_the_subtree():
+    config = ROLLOUT_SEARCH.with_(simulations=1000)
+    searcher = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
+    root = CONNECT4.initial_state()
+    searcher.set_root(0, root)
+    searcher.search(np.array([0]))
+    tree = searcher.tree
+    child = next(c for c in range(1, 8) if tree.action[0, c] == 3)
+    before_visits = tree.visits[0, child]
+    start, count = tree.first_child[0, child], tree.num_children[0, child]
+    grandchildren = {int(tree.action[0, g]): int(tree.visits[0, g])
+                     for g in range(start, start + count)}
+    searcher.advance(0, 3, CONNECT4.apply(root, 3))
+    assert tree.visits[0, 0] == before_visits
+    assert {int(a): int(v) for a, v in enumerate(searcher.visit_counts(0)) if v} == {
+        a: v for a, v in grandchildren.items() if v}
+    assert np.array_equal(tree.state[0, 0], CONNECT4.apply(root, 3))
+    # Parent links of the compacted tree point at earlier nodes and agree with child blocks.
+    for node in range(1, tree.node_count[0]):
+        parent = tree.parent[0, node]
+        first = tree.first_child[0, parent]
+        assert first <= node < first + tree.num_children[0, parent]
+    searcher.search(np.array([0]))
+    assert searcher.visit_counts(0).sum() == before_visits - 1 + 1000
+
+
+def test_temperature_zero_breaks_ties_at_random():
+    config = SearchConfig(simulations=7)
+    searcher = Searcher(CONNECT4, UniformEvaluator(), config, 1, seed=0)
+    searcher.set_root(0, CONNECT4.initial_state())
+    searcher.search(np.array([0]))
+    assert np.array_equal(searcher.visit_counts(0), np.ones(7))
+    choices = {searcher.choose(0, 0.0) for _ in range(200)}
+    assert choices == set(range(7))
+
+
+def test_dirichlet_noise_has_the_right_mean_and_sums_to_one():
+    rng = rng_mod.make_seeds(0, 1)
+    out = np.zeros(7)
+    samples = []
+    for _ in range(4000):
+        rng_mod.dirichlet(rng, 0, 0.3, out)
+        samples.append(out.copy())
+    samples = np.array(samples)
+    assert np.allclose(samples.sum(axis=1), 1.0)
+    assert np.allclose(samples.mean(axis=0), 1 / 7, atol=0.015)
+    # Var of a Dirichlet component: a(A - a) / (A^2 (A + 1)), a = 0.3, A = 2.1.
+    expected_var = 0.3 * 1.8 / (2.1**2 * 3.1)
+    assert np.allclose(samples.var(axis=0), expected_var, rtol=0.15)
+
+
+def test_mcts_never_loses_to_perfect_tictactoe():
+    result = play_match(TICTACTOE, make_agent("mcts:2000", TICTACTOE, seed=0),
+                        make_agent("perfect", TICTACTOE, seed=1), 100)
+    assert result.games == 100
+    assert result.losses == 0
+
+
+def test_mcts_beats_random_connect4():
+    result = play_match(CONNECT4, make_agent("mcts:200", CONNECT4, seed=0),
+                        make_agent("random", CONNECT4, seed=1), 100, opening_plies=2)
+    assert result.wins >= 95

@@ -1,0 +1,42 @@
+"""``zeroplay arena A B``: a match between two agents."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from tqdm import tqdm
+
+from games import get_game
+from zeroplay.agents import AgentSpecError, make_agent
+from zeroplay.arena import play_match
+
+DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
+
+
+def run(args: argparse.Namespace) -> int:
+    game = get_game(args.game)
+    try:
+        agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims)
+        agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims)
+    except AgentSpecError as error:
+        print(f"zeroplay arena: error: {error}", file=sys.stderr)
+        return 2
+    plies = args.opening_moves
+    if plies is None:
+        plies = DEFAULT_OPENING_PLIES.get(game.name, 0)
+    with tqdm(total=args.games, desc=f"{args.agent_a} vs {args.agent_b}", unit="game",
+              file=sys.stderr, disable=None) as bar:
+        result = play_match(game, agent_a, agent_b, args.games, opening_plies=plies,
+                            seed=args.seed, on_game_end=lambda: bar.update(1))
+    if args.json:
+        print(json.dumps(result.as_dict()))
+        return 0
+    print(f"{args.agent_a} vs {args.agent_b}, {game.name}, {result.games} games "
+          f"(colours alternating, {plies}-move random openings)")
+    print(f"  {args.agent_a}: {result.wins} wins, {result.draws} draws, {result.losses} losses; "
+          f"score {result.score:.3f}")
+    print(f"  Elo difference: {result.elo:+.0f} (95% interval {result.elo_low:+.0f} to "
+          f"{result.elo_high:+.0f})")
+    return 0

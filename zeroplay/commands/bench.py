@@ -1,0 +1,132 @@
+"""``zeroplay bench``: search speed, and OpenSpiel's C++ MCTS doing the same work."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from games import GAMES, Game
+from zeroplay.agents import rollout_mcts
+from zeroplay.config import SearchConfig
+from zeroplay.evaluators import UniformEvaluator
+from zeroplay.searcher import Searcher
+
+
+def _best_of(repeats: int, work) -> float:
+    """Fastest wall time of ``repeats`` runs of ``work()`` (the machines are shared)."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        work()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def tree_only(game: Game, trees: int, simulations: int, repeats: int) -> float:
+    """Simulations a second with the uniform evaluator: B trees searched in lockstep."""
+    searcher = Searcher(game, UniformEvaluator(), SearchConfig(simulations=simulations,
+                                                               reuse_tree=False), trees)
+    slots = np.arange(trees)
+
+    def work() -> None:
+        for slot in slots:
+            searcher.set_root(int(slot), game.initial_state())
+        searcher.search(slots)
+
+    work()  # compile or load the cache
+    return trees * simulations / _best_of(repeats, work)
+
+
+def bench_openings(game: Game, count: int, seed: int = 7) -> list[list[int]]:
+    """The empty board and ``count - 1`` openings of 4 random moves, as action lists."""
+    rng = np.random.default_rng(seed)
+    openings: list[list[int]] = [[]]
+    while len(openings) < count:
+        state, actions = game.initial_state(), []
+        for _ in range(4):
+            actions.append(int(rng.choice(game.legal_actions(state))))
+            state = game.apply(state, actions[-1])
+        openings.append(actions)
+    return openings
+
+
+def rollout_mcts_speed(game: Game, openings, simulations: int, repeats: int) -> float:
+    """Simulations a second of rollout MCTS, one search of a fresh tree per position."""
+    agent = rollout_mcts(game, simulations)
+    positions = []
+    for actions in openings:
+        state = game.initial_state()
+        for action in actions:
+            state = game.apply(state, action)
+        positions.append(state)
+
+    def work() -> None:
+        for state in positions:
+            agent.reset(1)
+            agent.analyze(state)
+
+    work()
+    return len(positions) * simulations / _best_of(repeats, work)
+
+
+OPENSPIEL_NAMES = {"connect4": "connect_four", "tictactoe": "tic_tac_toe"}
+
+
+def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> float | None:
+    """The same work with ``pyspiel.MCTSBot`` (C++): one random rollout a leaf, solver on.
+
+    OpenSpiel numbers Connect Four columns 0-6 and tic-tac-toe cells row-major, as we do.
+    """
+    try:
+        import pyspiel
+    except ImportError:
+        return None
+    spiel_game = pyspiel.load_game(OPENSPIEL_NAMES[game.name])
+
+    def work() -> None:
+        for actions in openings:
+            state = spiel_game.new_initial_state()
+            for action in actions:
+                state.apply_action(action)
+            bot = pyspiel.MCTSBot(spiel_game, pyspiel.RandomRolloutEvaluator(1, 0), 2.0,
+                                  simulations, 1000, True, 0, False)
+            bot.step(state)
+
+    work()
+    return len(openings) * simulations / _best_of(repeats, work)
+
+
+def run(args: argparse.Namespace) -> int:
+    quick = args.quick
+    repeats = 1 if quick else 3
+    report: dict = {"tree_only": {}, "rollout_mcts": {}, "openspiel_mcts": {}, "ratio": {}}
+    for game in GAMES.values():
+        report["tree_only"][game.name] = tree_only(game, 16 if quick else 64,
+                                                   200 if quick else 800, repeats)
+    simulations = 200 if quick else 2000
+    for game in GAMES.values():
+        openings = bench_openings(game, 2 if quick else 5)
+        ours = rollout_mcts_speed(game, openings, simulations, repeats)
+        report["rollout_mcts"][game.name] = ours
+        theirs = openspiel_speed(game, openings, simulations, repeats)
+        report["openspiel_mcts"][game.name] = theirs
+        report["ratio"][game.name] = None if theirs is None else ours / theirs
+    report["rollout_simulations_per_search"] = simulations
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    print(f"simulations per second (one core; best of {repeats})")
+    for game in GAMES.values():
+        name = game.name
+        print(f"  {name:>9}  tree only (uniform, batched): {report['tree_only'][name]:>12,.0f}")
+        print(f"  {name:>9}  rollout MCTS:                 {report['rollout_mcts'][name]:>12,.0f}")
+        theirs = report["openspiel_mcts"][name]
+        if theirs is None:
+            print(f"  {name:>9}  OpenSpiel MCTSBot: skipped (pip install 'zeroplay[bench]')")
+        else:
+            print(f"  {name:>9}  OpenSpiel C++ MCTSBot:        {theirs:>12,.0f}   "
+                  f"zeroplay is {report['ratio'][name]:.1f}x")
+    return 0

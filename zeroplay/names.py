@@ -1,0 +1,4 @@
+"""Names the CLI shows before any heavy module loads (kept in step with games.GAMES by tests)."""
+
+GAME_NAMES = ("tictactoe", "connect4")
+AGENT_HELP = "random | mcts:N (rollout MCTS, N simulations a move) | perfect (tic-tac-toe)"
