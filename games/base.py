@@ -87,7 +87,8 @@ class Game:
         from games import dispatch
 
         mask = np.zeros(self.num_actions, dtype=np.bool_)
-        dispatch.legal_mask(self.game_id, state, mask)
+        if state[STATUS] == ONGOING:  # a finished game has no legal moves
+            dispatch.legal_mask(self.game_id, state, mask)
         return mask
 
     def legal_actions(self, state: np.ndarray) -> list[int]:
@@ -97,6 +98,8 @@ class Game:
         """A new state with ``action`` played; the caller's state is left unchanged."""
         from games import dispatch
 
+        if state[STATUS] != ONGOING:
+            raise IllegalMoveError("the game is already over")
         if not 0 <= action < self.num_actions or not self.legal_mask(state)[action]:
             raise IllegalMoveError(f"illegal move {self.format_move(action)}")
         child = state.copy()
@@ -128,7 +131,7 @@ class Game:
     def parse_move(self, text: str) -> int:
         """Parse one move in the notation (``1``..``num_actions``); does not check legality."""
         text = text.strip()
-        if not text.isdigit() or not 1 <= int(text) <= self.num_actions:
+        if not (text.isascii() and text.isdigit()) or not 1 <= int(text) <= self.num_actions:
             raise IllegalMoveError(
                 f"{text!r} is not a move: expected a number from 1 to {self.num_actions}", move=text
             )
@@ -145,12 +148,11 @@ class Game:
             raise NotImplementedError("single-character notation needs at most 9 actions")
         moves = moves.strip()
         highest = str(self.num_actions)
-        for index, char in enumerate(moves):
-            if not "1" <= char <= highest:
-                raise IllegalMoveError(
-                    f"move {index + 1} ({char!r}): not a move, expected 1-{highest}", index, char
-                )
-        actions = np.frombuffer(moves.encode("ascii"), dtype=np.uint8).astype(np.int64) - 49
+        # Play up to the first character outside the notation; report whichever offence
+        # comes first.
+        bad_char = next((i for i, c in enumerate(moves) if not "1" <= c <= highest), None)
+        playable = moves if bad_char is None else moves[:bad_char]
+        actions = np.frombuffer(playable.encode("ascii"), dtype=np.uint8).astype(np.int64) - 49
         state = self.initial_state()
         outcome, index = dispatch.play_actions(self.game_id, state, actions)
         if outcome != dispatch.PLAYED:
@@ -159,6 +161,12 @@ class Game:
                 self.illegal_reason
             )
             raise IllegalMoveError(f"move {index + 1} ({char!r}): {reason}", index, char)
+        if bad_char is not None:
+            char = moves[bad_char]
+            raise IllegalMoveError(
+                f"move {bad_char + 1} ({char!r}): not a move, expected 1-{highest}",
+                bad_char, char,
+            )
         return state, actions.tolist()
 
     def format_sequence(self, actions: list[int]) -> str:
