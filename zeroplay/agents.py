@@ -10,6 +10,7 @@ so a searching agent can evaluate all their leaves together.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -156,14 +157,61 @@ def rollout_mcts(game: Game, simulations: int, seed: int | None = None) -> Searc
     return SearchAgent(game, RolloutEvaluator(), config, seed, name=f"mcts:{simulations}")
 
 
+class PolicyAgent(Agent):
+    """The raw network: its most probable move, no search (``--sims 0``)."""
+
+    def __init__(self, game: Game, evaluator, name: str):
+        super().__init__(game)
+        self.evaluator = evaluator
+        self.name = name
+
+    def analyze(self, state: np.ndarray) -> Analysis:
+        policy, value = self.evaluator.policy_value(self.game, state)
+        return Analysis(best=int(np.argmax(policy)), policy=policy, value=value)
+
+
+DEFAULT_NETWORK_SIMULATIONS = 200
+
+
+def network_agent(path: str, game: Game, seed: int | None = None,
+                  simulations: int | None = None) -> Agent:
+    """A checkpoint as an agent: PUCT search guided by the network, or the raw policy."""
+    from zeroplay.checkpoint import CheckpointError, load_checkpoint
+    from zeroplay.config import SearchConfig
+    from zeroplay.network import NetworkEvaluator
+
+    try:
+        net, _meta = load_checkpoint(path, game)
+    except CheckpointError as error:
+        raise AgentSpecError(str(error)) from None
+    evaluator = NetworkEvaluator(net)
+    name = f"{Path(path).name}"
+    if simulations == 0:
+        return PolicyAgent(game, evaluator, f"{name} (raw policy)")
+    sims = simulations or DEFAULT_NETWORK_SIMULATIONS
+    return SearchAgent(game, evaluator, SearchConfig(simulations=sims), seed,
+                       name=f"{name} ({sims} sims)")
+
+
+def default_agent_spec(game: Game) -> str:
+    """The shipped checkpoint for ``game`` when there is one, else rollout MCTS."""
+    shipped = Path(__file__).resolve().parent.parent / "checkpoints" / f"{game.name}.pt"
+    return str(shipped) if shipped.is_file() else "mcts:1000"
+
+
 def make_agent(
-    spec: str, game: Game, seed: int | None = None, simulations: int | None = None
+    spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
-    ``simulations`` overrides the spelling's simulation count (``--sims``).
+    ``simulations`` overrides the spelling's simulation count (``--sims``; 0 is the raw
+    network). ``None`` is the default agent for the game (the shipped checkpoint).
     """
-    spec = spec.strip()
+    spec = (spec or default_agent_spec(game)).strip()
+    if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
+        return network_agent(spec, game, seed, simulations)
+    if simulations == 0:
+        raise AgentSpecError("--sims 0 (the raw network) needs a checkpoint agent")
     if spec == "random":
         return RandomAgent(game, seed)
     if spec == "perfect":

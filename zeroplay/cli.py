@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--human", action="store_true", help="a human plays one side (default)")
     _add_game(play)
     play.add_argument(
-        "--agent", default=None, help=f"the engine: {AGENT_HELP} (default: mcts:1000)"
+        "--agent", default=None,
+        help=f"the engine: {AGENT_HELP} (default: the shipped checkpoint for the game)",
     )
     order = play.add_mutually_exclusive_group()
     order.add_argument("--human-first", dest="human_first", action="store_true", default=True,
@@ -102,8 +103,31 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_selfplay(commands)
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
     return parser
+
+
+def _add_selfplay(commands) -> None:
+    selfplay = commands.add_parser(
+        "selfplay",
+        help="train a network by self-play (starts or resumes a run folder)",
+        description=(
+            "Train by self-play: each iteration plays games with the best network, trains "
+            "on the replay buffer, and matches the new network against the best. DIR holds "
+            "the configuration, checkpoints, metrics and buffer; running the same command "
+            "again resumes. Ctrl-C stops cleanly (the last finished iteration is kept)."
+        ),
+    )
+    _add_game(selfplay)
+    selfplay.add_argument("--run", required=True, metavar="DIR", help="the run folder")
+    selfplay.add_argument("--config", metavar="FILE",
+                          help="a TOML configuration for a new run (default: the game's)")
+    selfplay.add_argument("--iterations", type=_positive, default=None,
+                          help="stop when the run has this many iterations (default: config)")
+    selfplay.add_argument("--device", default=None, help="torch device (default: cuda if "
+                          "available, else cpu)")
+    selfplay.add_argument("--quiet", action="store_true", help="no progress bars or lines")
 
 
 def _positive(text: str) -> int:
@@ -119,8 +143,9 @@ def _non_negative(text: str) -> int:
 
 
 def _add_sims(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sims", type=_positive, default=None,
-                        help="simulations a move for searching agents (overrides mcts:N)")
+    parser.add_argument("--sims", type=_non_negative, default=None,
+                        help="simulations a move for searching agents (overrides mcts:N; "
+                        "0 = a checkpoint's raw policy)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -138,6 +163,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.arena import run
         elif args.command == "bench":
             from zeroplay.commands.bench import run
+        elif args.command == "selfplay":
+            from zeroplay.commands.selfplay import run
         else:
             parser.error(f"unknown command {args.command}")
         return run(args)

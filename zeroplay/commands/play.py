@@ -12,7 +12,6 @@ import numpy as np
 from games import Game, IllegalMoveError, get_game
 from zeroplay.agents import Agent, AgentSpecError, make_agent
 
-DEFAULT_AGENT = "mcts:1000"
 HELP = """Commands:
   {moves}   play that move
   undo    take back your last move (and the engine's reply)
@@ -156,9 +155,8 @@ class HumanGame:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    spec = args.agent or DEFAULT_AGENT
     try:
-        agent = make_agent(spec, game, seed=args.seed, simulations=args.sims)
+        agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
     except AgentSpecError as error:
         print(f"zeroplay play: error: {error}", file=sys.stderr)
         return 2

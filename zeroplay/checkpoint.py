@@ -1,0 +1,74 @@
+"""Checkpoints: weights plus what is needed to rebuild the network. Loading never runs code
+from the file (``torch.load(weights_only=True)`` accepts tensors and plain data only)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+
+from games import Game, get_game
+from zeroplay import __version__
+from zeroplay.network import NetworkConfig, PolicyValueNet
+
+FORMAT = "zeroplay-checkpoint-1"
+
+
+class CheckpointError(ValueError):
+    """A file that is not a usable checkpoint (reported to the user in one line)."""
+
+
+def atomic_write_bytes(path: Path, write) -> None:
+    """Write via a temporary file in the same folder and rename, so readers never see half."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as handle:
+        write(handle)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def save_checkpoint(path: Path, net: PolicyValueNet, generation: int, step: int,
+                    extra: dict | None = None) -> None:
+    payload = {
+        "format": FORMAT,
+        "game": net.game_name,
+        "network": net.config.as_dict(),
+        "generation": int(generation),
+        "training_step": int(step),
+        "zeroplay_version": __version__,
+        "extra": dict(extra or {}),
+        "weights": {k: v.detach().cpu() for k, v in net.state_dict().items()},
+    }
+    atomic_write_bytes(Path(path), lambda handle: torch.save(payload, handle))
+
+
+def load_checkpoint(path: str | Path, game: Game | None = None,
+                    device: torch.device | str = "cpu") -> tuple[PolicyValueNet, dict]:
+    """The network and metadata in ``path``; ``CheckpointError`` for anything else."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # truncated, not a torch file, or code inside: all refused
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise CheckpointError(f"{path}: not a zeroplay checkpoint ({reason[:120]})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a zeroplay checkpoint")
+    try:
+        saved_game = get_game(payload["game"])
+        if game is not None and saved_game.name != game.name:
+            raise CheckpointError(
+                f"{path}: a {saved_game.name} checkpoint, not for {game.name}"
+            )
+        net = PolicyValueNet(saved_game, NetworkConfig(**payload["network"]))
+        net.load_state_dict(payload["weights"])
+    except CheckpointError:
+        raise
+    except Exception as error:
+        raise CheckpointError(f"{path}: damaged checkpoint ({type(error).__name__})") from None
+    meta = {k: v for k, v in payload.items() if k != "weights"}
+    return net.to(device).eval(), meta

@@ -1,0 +1,116 @@
+"""The two-headed residual network (AlphaGo Zero's shape, much smaller) and its evaluator."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional
+
+from games import Game
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    blocks: int = 5
+    channels: int = 64
+    value_hidden: int = 64
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+DEFAULT_NETWORKS = {
+    "tictactoe": NetworkConfig(blocks=2, channels=32, value_hidden=32),
+    "connect4": NetworkConfig(blocks=5, channels=64, value_hidden=64),
+}
+
+
+class ResidualBlock(nn.Module):
+    def __init__(self, channels: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
+        self.bn1 = nn.BatchNorm2d(channels)
+        self.conv2 = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
+        self.bn2 = nn.BatchNorm2d(channels)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = functional.relu(self.bn1(self.conv1(x)))
+        return functional.relu(x + self.bn2(self.conv2(y)))
+
+
+class PolicyValueNet(nn.Module):
+    """Input ``(n, planes, rows, cols)``; output policy logits ``(n, actions)`` and a value
+    in [-1, 1] for the side to move ``(n,)``."""
+
+    def __init__(self, game: Game, config: NetworkConfig):
+        super().__init__()
+        self.game_name = game.name
+        self.config = config
+        rows, cols = game.board_shape
+        c = config.channels
+        self.stem = nn.Sequential(
+            nn.Conv2d(game.num_planes, c, 3, padding=1, bias=False), nn.BatchNorm2d(c), nn.ReLU()
+        )
+        self.tower = nn.Sequential(*[ResidualBlock(c) for _ in range(config.blocks)])
+        self.policy_head = nn.Sequential(
+            nn.Conv2d(c, 2, 1, bias=False), nn.BatchNorm2d(2), nn.ReLU(), nn.Flatten(),
+            nn.Linear(2 * rows * cols, game.num_actions),
+        )  # fmt: skip
+        self.value_head = nn.Sequential(
+            nn.Conv2d(c, 1, 1, bias=False), nn.BatchNorm2d(1), nn.ReLU(), nn.Flatten(),
+            nn.Linear(rows * cols, config.value_hidden), nn.ReLU(),
+            nn.Linear(config.value_hidden, 1), nn.Tanh(),
+        )  # fmt: skip
+
+    def forward(self, planes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = self.tower(self.stem(planes))
+        return self.policy_head(x), self.value_head(x).squeeze(-1)
+
+
+def masked_log_softmax(logits: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+    """Log-probabilities with illegal actions masked out before the softmax."""
+    return torch.log_softmax(logits.masked_fill(~legal, -1e9), dim=-1)
+
+
+def pick_device(name: str | None = None) -> torch.device:
+    """``name`` if given, else CUDA when present, else the CPU."""
+    if name:
+        return torch.device(name)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+class NetworkEvaluator:
+    """Priors and values from the network, one forward pass per batch of leaves."""
+
+    compiled_kind = None
+    needs_planes = True
+
+    def __init__(self, net: PolicyValueNet, device: torch.device | None = None):
+        self.device = device or next(net.parameters()).device
+        self.net = net.to(self.device).eval()
+        self.seconds = 0.0  # time spent here, for the self-play breakdown
+        self.positions = 0
+
+    def evaluate(self, game, planes, legal, states):
+        import time
+
+        start = time.perf_counter()
+        with torch.inference_mode():
+            x = torch.from_numpy(planes).to(self.device)
+            mask = torch.from_numpy(legal).to(self.device)
+            logits, values = self.net(x)
+            priors = masked_log_softmax(logits, mask).exp()
+            result = (priors.float().cpu().numpy(), values.float().cpu().numpy())
+        self.seconds += time.perf_counter() - start
+        self.positions += len(planes)
+        return result
+
+    def policy_value(self, game: Game, state: np.ndarray) -> tuple[np.ndarray, float]:
+        """The raw network's policy and value for one position."""
+        planes = game.encode(state)[None]
+        legal = game.legal_mask(state)[None]
+        priors, values = self.evaluate(game, planes, legal, state[None])
+        return priors[0], float(values[0])

@@ -1,0 +1,243 @@
+"""A self-play run in a folder: self-play, training, gating, checkpoints; resumable.
+
+Files in the run folder (every one written to a temporary name, then renamed):
+
+* ``config.toml``: the run configuration (``RunConfig``)
+* ``gen_NNNN.pt``: the network of each generation; ``best.pt``: the current best
+* ``optimizer.pt``: optimiser state, so a resumed run trains on seamlessly
+* ``replay.npz``: the replay buffer (samples of the last ``window_generations`` iterations)
+* ``metrics.jsonl``: one JSON object per iteration
+* ``state.json``: written last in each iteration, the commit point of a consistent state
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from games import Game, get_game
+from zeroplay.agents import SearchAgent
+from zeroplay.arena import play_match
+from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
+from zeroplay.config import SearchConfig
+from zeroplay.network import NetworkEvaluator, PolicyValueNet
+from zeroplay.runconfig import RunConfig, from_toml, to_toml
+from zeroplay.selfplay import Samples, play_games
+from zeroplay.training import make_optimizer, train
+
+
+class RunError(ValueError):
+    """A run folder that cannot be started or resumed (reported in one line)."""
+
+
+def _write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, lambda handle: handle.write(text.encode()))
+
+
+def _save_buffer(path: Path, buffer: Samples, generation: np.ndarray) -> None:
+    def write(handle):
+        np.savez(handle, planes=buffer.planes, legal=buffer.legal, policy=buffer.policy,
+                 value=buffer.value, ply=buffer.ply, generation=generation)
+    atomic_write_bytes(path, write)
+
+
+def _load_buffer(path: Path) -> tuple[Samples, np.ndarray]:
+    with np.load(path) as data:
+        samples = Samples(data["planes"], data["legal"], data["policy"], data["value"],
+                          data["ply"])
+        return samples, data["generation"]
+
+
+def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int) -> SearchAgent:
+    config = SearchConfig(simulations=simulations)
+    return SearchAgent(game, NetworkEvaluator(net), config, seed, name="network")
+
+
+class Run:
+    def __init__(self, folder: Path, config: RunConfig, device: torch.device, quiet: bool):
+        self.folder = Path(folder)
+        self.config = config
+        self.game = get_game(config.game)
+        self.device = device
+        self.quiet = quiet
+        self.state = {"iteration": 0, "best_generation": 0, "training_step": 0,
+                      "elo": {"0": 0.0}}
+        self.metrics: list[dict] = []
+        self.buffer: Samples | None = None
+        self.buffer_generation = np.zeros(0, dtype=np.int32)
+
+    # ---- starting and resuming ----------------------------------------------------------
+    @classmethod
+    def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
+             quiet: bool = False) -> Run:
+        folder = Path(folder)
+        config_path = folder / "config.toml"
+        if config_path.exists():
+            stored = from_toml(config_path.read_text(), game)
+            run = cls(folder, stored, device, quiet)
+            run._resume()
+            return run
+        if folder.exists() and any(folder.iterdir()):
+            raise RunError(f"{folder} is not empty and holds no run (no config.toml)")
+        folder.mkdir(parents=True, exist_ok=True)
+        run = cls(folder, config, device, quiet)
+        _write_text(config_path, to_toml(config))
+        return run
+
+    def _resume(self) -> None:
+        state_path = self.folder / "state.json"
+        if not state_path.exists():
+            return  # interrupted before the first iteration finished: start afresh
+        self.state = json.loads(state_path.read_text())
+        done = self.state["iteration"]
+        metrics_path = self.folder / "metrics.jsonl"
+        if metrics_path.exists():
+            lines = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
+            self.metrics = [m for m in lines if m["iteration"] <= done]
+        if (self.folder / "replay.npz").exists():
+            self.buffer, self.buffer_generation = _load_buffer(self.folder / "replay.npz")
+
+    @property
+    def iteration(self) -> int:
+        return int(self.state["iteration"])
+
+    def _log(self, text: str) -> None:
+        if not self.quiet:
+            tqdm.write(text)
+
+    def _bar(self, total: int, desc: str):
+        return tqdm(total=total, desc=desc, leave=False, disable=self.quiet or None,
+                    unit="", dynamic_ncols=True)
+
+    # ---- networks -------------------------------------------------------------------------
+    def _checkpoint(self, generation: int) -> Path:
+        return self.folder / f"gen_{generation:04d}.pt"
+
+    def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
+        if self.iteration == 0 and not self._checkpoint(0).exists():
+            torch.manual_seed(self.config.seed)
+            net = PolicyValueNet(self.game, self.config.network)
+            save_checkpoint(self._checkpoint(0), net, 0, 0)
+            shutil.copyfile(self._checkpoint(0), self.folder / "best.pt")
+        latest, _ = load_checkpoint(self._checkpoint(self.iteration), self.game, self.device)
+        best, _ = load_checkpoint(self._checkpoint(self.state["best_generation"]), self.game,
+                                  self.device)
+        return latest, best
+
+    # ---- one iteration --------------------------------------------------------------------
+    def step(self) -> dict:
+        cfg = self.config
+        iteration = self.iteration + 1
+        seed = cfg.seed * 1_000_003 + iteration
+        rng = np.random.default_rng(seed)
+        latest, best = self._latest_and_best()
+        started = time.perf_counter()
+
+        # 1. self-play with the best network
+        evaluator = NetworkEvaluator(best, self.device)
+        with self._bar(cfg.selfplay.games_per_iteration, f"iter {iteration} self-play") as bar:
+            samples, play_stats = play_games(self.game, evaluator, cfg.selfplay, seed,
+                                             on_game_end=lambda: bar.update(1))
+
+        # 2. replay buffer: a window over recent generations
+        generation_tags = np.full(len(samples), iteration, dtype=np.int32)
+        if self.buffer is None:
+            self.buffer, self.buffer_generation = samples, generation_tags
+        else:
+            self.buffer = Samples.concat([self.buffer, samples])
+            self.buffer_generation = np.concatenate([self.buffer_generation, generation_tags])
+        keep = self.buffer_generation > iteration - cfg.training.window_generations
+        self.buffer = Samples(*(getattr(self.buffer, f)[keep] for f in
+                                ("planes", "legal", "policy", "value", "ply")))
+        self.buffer_generation = self.buffer_generation[keep]
+
+        # 3. training continues from the latest network
+        optimizer = make_optimizer(latest, cfg.training)
+        opt_path = self.folder / "optimizer.pt"
+        if opt_path.exists():
+            optimizer.load_state_dict(torch.load(opt_path, map_location=self.device,
+                                                 weights_only=True))
+        train_start = time.perf_counter()
+        with self._bar(cfg.training.steps_per_iteration, f"iter {iteration} training") as bar:
+            train_stats = train(latest, optimizer, self.game, self.buffer, cfg.training,
+                                iteration, rng, on_step=lambda: bar.update(1))
+        train_seconds = time.perf_counter() - train_start
+        step = self.state["training_step"] + train_stats.steps
+
+        # 4. gating: the new network against the best
+        arena_start = time.perf_counter()
+        gate = cfg.gating
+        with self._bar(gate.games, f"iter {iteration} arena") as bar:
+            result = play_match(
+                self.game,
+                gating_agent(self.game, latest, gate.simulations, seed),
+                gating_agent(self.game, best, gate.simulations, seed + 1),
+                gate.games, opening_plies=gate.opening_moves, seed=seed,
+                on_game_end=lambda: bar.update(1),
+            )
+        arena_seconds = time.perf_counter() - arena_start
+        promoted = gate.always_promote or result.score >= gate.threshold
+        best_generation = self.state["best_generation"]
+        elo = dict(self.state["elo"])
+        elo[str(iteration)] = elo[str(best_generation)] + result.elo
+
+        # 5. save: checkpoints and buffer first, state.json last (the commit point)
+        save_checkpoint(self._checkpoint(iteration), latest, iteration, step,
+                        extra={"elo": elo[str(iteration)]})
+        buffer_bytes = io.BytesIO()
+        torch.save(optimizer.state_dict(), buffer_bytes)
+        atomic_write_bytes(opt_path, lambda handle: handle.write(buffer_bytes.getvalue()))
+        if promoted:
+            best_generation = iteration
+            shutil.copyfile(self._checkpoint(iteration), self.folder / ".best.pt.tmp")
+            Path(self.folder / ".best.pt.tmp").replace(self.folder / "best.pt")
+        _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
+        record = {
+            "iteration": iteration,
+            "generation": iteration,
+            "best_generation": best_generation,
+            "promoted": promoted,
+            "policy_loss": train_stats.policy_loss,
+            "value_loss": train_stats.value_loss,
+            "policy_entropy": train_stats.policy_entropy,
+            "target_entropy": train_stats.target_entropy,
+            "learning_rate": train_stats.learning_rate,
+            "training_steps": step,
+            "samples_seen": step * cfg.training.batch_size,
+            "buffer_size": len(self.buffer),
+            "selfplay": {**asdict(play_stats),
+                         "games_per_second": play_stats.games_per_second,
+                         "positions_per_second": play_stats.positions_per_second},
+            "arena": result.as_dict(),
+            "elo": elo[str(iteration)],
+            "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
+                        "arena": arena_seconds, "total": time.perf_counter() - started},
+        }
+        self.metrics.append(record)
+        _write_text(self.folder / "metrics.jsonl",
+                    "".join(json.dumps(m) + "\n" for m in self.metrics))
+        self.state = {"iteration": iteration, "best_generation": best_generation,
+                      "training_step": step, "elo": elo}
+        _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
+        self._log(
+            f"iter {iteration:3d}  games {play_stats.games} ({play_stats.games_per_second:.1f}/s)"
+            f"  positions {play_stats.positions} ({play_stats.positions_per_second:.0f}/s)"
+            f"  loss p {train_stats.policy_loss:.3f} v {train_stats.value_loss:.3f}"
+            f"  entropy {train_stats.policy_entropy:.2f}"
+            f"  arena {result.wins}-{result.draws}-{result.losses} ({result.score:.2f})"
+            f"  {'promoted' if promoted else 'kept best'} gen {best_generation}"
+            f"  elo {elo[str(iteration)]:+.0f}  {record['seconds']['total']:.0f}s"
+        )
+        return record
+
+    def run(self, iterations: int) -> None:
+        while self.iteration < iterations:
+            self.step()

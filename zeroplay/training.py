@@ -1,0 +1,96 @@
+"""Training on the replay buffer: policy cross-entropy + value mean-squared error."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from games import Game
+from zeroplay.network import PolicyValueNet, masked_log_softmax
+from zeroplay.runconfig import TrainingConfig
+from zeroplay.selfplay import Samples
+
+
+def augment(game: Game, planes, legal, policy, rng: np.random.Generator):
+    """Each sample under a random board symmetry (planes and per-action arrays alike)."""
+    choice = rng.integers(len(game.symmetries), size=len(planes))
+    planes, legal, policy = planes.copy(), legal.copy(), policy.copy()
+    for index, symmetry in enumerate(game.symmetries):
+        rows = choice == index
+        if index == 0 or not rows.any():
+            continue  # symmetry 0 is the identity
+        planes[rows] = game.transform_planes(planes[rows], symmetry)
+        legal[rows] = game.transform_policy(legal[rows], symmetry)
+        policy[rows] = game.transform_policy(policy[rows], symmetry)
+    return planes, legal, policy
+
+
+@dataclass
+class TrainStats:
+    policy_loss: float
+    value_loss: float
+    policy_entropy: float
+    target_entropy: float
+    steps: int
+    samples_seen: int
+    learning_rate: float
+
+
+def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Optimizer:
+    return torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate,
+                             weight_decay=cfg.weight_decay)
+
+
+def learning_rate(cfg: TrainingConfig, iteration: int) -> float:
+    return max(cfg.min_learning_rate, cfg.learning_rate * cfg.learning_rate_decay**iteration)
+
+
+def train(
+    net: PolicyValueNet,
+    optimizer: torch.optim.Optimizer,
+    game: Game,
+    buffer: Samples,
+    cfg: TrainingConfig,
+    iteration: int,
+    rng: np.random.Generator,
+    on_step=None,
+) -> TrainStats:
+    device = next(net.parameters()).device
+    lr = learning_rate(cfg, iteration)
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    net.train()
+    totals = np.zeros(4)
+    for _ in range(cfg.steps_per_iteration):
+        rows = rng.integers(len(buffer), size=min(cfg.batch_size, len(buffer)))
+        planes, legal, policy = buffer.planes[rows], buffer.legal[rows], buffer.policy[rows]
+        if cfg.augment:
+            planes, legal, policy = augment(game, planes, legal, policy, rng)
+        x = torch.from_numpy(planes).to(device)
+        mask = torch.from_numpy(legal).to(device)
+        target_policy = torch.from_numpy(policy).to(device)
+        target_value = torch.from_numpy(buffer.value[rows]).to(device)
+        logits, value = net(x)
+        log_p = masked_log_softmax(logits, mask)
+        policy_loss = -(target_policy * log_p).sum(dim=1).mean()
+        value_loss = torch.mean((value - target_value) ** 2)
+        loss = policy_loss + value_loss
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        with torch.no_grad():
+            p = log_p.exp()
+            entropy = -(p * log_p.clamp_min(-30)).sum(dim=1).mean()
+            target_log = torch.log(target_policy.clamp_min(1e-12))
+            target_entropy = -(target_policy * target_log).sum(dim=1).mean()
+        totals += [policy_loss.item(), value_loss.item(), entropy.item(), target_entropy.item()]
+        if on_step:
+            on_step()
+    net.eval()
+    steps = cfg.steps_per_iteration
+    mean = totals / max(1, steps)
+    return TrainStats(policy_loss=mean[0], value_loss=mean[1], policy_entropy=mean[2],
+                      target_entropy=mean[3], steps=steps,
+                      samples_seen=steps * cfg.batch_size, learning_rate=lr)
