@@ -4,6 +4,8 @@ from the file (``torch.load(weights_only=True)`` accepts tensors and plain data 
 from __future__ import annotations
 
 import os
+import pickle
+import warnings
 from pathlib import Path
 
 import torch
@@ -52,10 +54,17 @@ def load_checkpoint(path: str | Path, game: Game | None = None,
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint file")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # truncated, not a torch file, or code inside: all refused
-        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise CheckpointError(f"{path}: not a zeroplay checkpoint ({reason[:120]})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch warns about old pickle protocols
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        # weights_only refuses anything but tensors and plain data, before building it.
+        detail = "holds objects other than tensors and plain data, refused"
+        if "weights only load failed" not in str(error).lower():
+            detail = "not a torch file"
+        raise CheckpointError(f"{path}: not a zeroplay checkpoint ({detail})") from None
+    except Exception:  # truncated or damaged archive
+        raise CheckpointError(f"{path}: not a zeroplay checkpoint (truncated or damaged)") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a zeroplay checkpoint")
     try:

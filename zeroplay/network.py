@@ -24,7 +24,9 @@ class NetworkConfig:
 
 DEFAULT_NETWORKS = {
     "tictactoe": NetworkConfig(blocks=2, channels=32, value_hidden=32),
-    "connect4": NetworkConfig(blocks=5, channels=64, value_hidden=64),
+    # 4x48 rather than 5x64: 2.3x the positions a second on this 2-core CPU (9,300 vs 4,000
+    # network evaluations a second, batch 128), and self-play is inference-bound.
+    "connect4": NetworkConfig(blocks=4, channels=48, value_hidden=48),
 }
 
 

@@ -17,6 +17,10 @@ class SelfPlayConfig:
     fpu_reduction: float = 0.25
     dirichlet_epsilon: float = 0.25
     temperature_moves: int = 8  # sample moves by visit counts for this many plies, then best
+    # Share of moves played uniformly at random (the position's search target is still
+    # recorded): reaches positions that good play never visits, which the raw policy must
+    # also handle.
+    random_move_fraction: float = 0.0
     resign_threshold: float = -1.0  # resign below this root value; -1 never resigns
     no_resign_fraction: float = 0.2  # share of games that never resign (measures false ones)
 
@@ -58,22 +62,23 @@ def default_config(game: str) -> RunConfig:
     if game == "tictactoe":
         return RunConfig(
             game=game,
-            iterations=12,
+            iterations=60,
             network=DEFAULT_NETWORKS[game],
             selfplay=SelfPlayConfig(games_per_iteration=128, simulations=64,
-                                    temperature_moves=9),
-            training=TrainingConfig(batch_size=128, steps_per_iteration=120,
-                                    window_generations=6),
+                                    temperature_moves=9, random_move_fraction=0.3),
+            training=TrainingConfig(batch_size=128, steps_per_iteration=150,
+                                    learning_rate_decay=0.95, window_generations=6),
             gating=GatingConfig(games=20, simulations=64, always_promote=True,
                                 opening_moves=0),
         )  # fmt: skip
     return RunConfig(
         game=game,
-        iterations=30,
+        iterations=100,
         network=DEFAULT_NETWORKS[game],
-        selfplay=SelfPlayConfig(games_per_iteration=128, simulations=96, temperature_moves=10),
-        training=TrainingConfig(batch_size=256, steps_per_iteration=150, window_generations=6),
-        gating=GatingConfig(games=40, simulations=96, threshold=0.55, opening_moves=2),
+        selfplay=SelfPlayConfig(games_per_iteration=128, simulations=80, temperature_moves=10),
+        training=TrainingConfig(batch_size=256, steps_per_iteration=120,
+                                learning_rate_decay=0.98, window_generations=6),
+        gating=GatingConfig(games=30, simulations=80, threshold=0.55, opening_moves=2),
     )
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from games import Game
@@ -39,6 +41,7 @@ class Searcher:
         )
         self._visits = np.zeros(game.num_actions, dtype=np.int32)
         self.num_trees = num_trees
+        self.seconds = 0.0  # wall time inside search(), evaluator calls included
 
     # ---- roots ----------------------------------------------------------------------------
     def set_root(self, slot: int, state: np.ndarray) -> None:
@@ -56,7 +59,13 @@ class Searcher:
         self, slots: np.ndarray, simulations: int | None = None, add_noise: bool = False
     ) -> None:
         """Run ``simulations`` (default: the config's) more simulations in each slot's tree."""
-        slots = np.asarray(slots, dtype=np.int64)
+        start = time.perf_counter()
+        try:
+            self._search(np.asarray(slots, dtype=np.int64), simulations, add_noise)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _search(self, slots: np.ndarray, simulations: int | None, add_noise: bool) -> None:
         target = self.config.simulations if simulations is None else simulations
         leaves_per_tree = max(1, self.config.leaves_per_tree)
         search.begin_search(self.tree, slots, add_noise, self.params)

@@ -39,6 +39,7 @@ class SelfPlayStats:
     positions: int
     seconds: float
     inference_seconds: float
+    search_seconds: float  # inside the search, evaluator calls excluded
     wins_first: int
     draws: int
     wins_second: int
@@ -105,7 +106,10 @@ def play_games(
                 if not would_resign_player[slot]:
                     would_resign_player[slot] = player
             temperature = 1.0 if ply < cfg.temperature_moves else 0.0
-            action = searcher.choose(slot, temperature)
+            if cfg.random_move_fraction > 0 and rng.random() < cfg.random_move_fraction:
+                action = int(rng.choice(np.flatnonzero(game.legal_mask(state))))
+            else:
+                action = searcher.choose(slot, temperature)
             states[slot] = game.apply(state, action)
             if game.is_terminal(states[slot]):
                 winners[slot] = game.winner(states[slot])
@@ -131,6 +135,8 @@ def play_games(
     stats = SelfPlayStats(
         games=num_games, positions=len(samples), seconds=time.perf_counter() - start,
         inference_seconds=getattr(evaluator, "seconds", 0.0) - inference_before,
+        search_seconds=searcher.seconds - (getattr(evaluator, "seconds", 0.0)
+                                           - inference_before),
         wins_first=sum(w == 1 for w in winners), draws=sum(w == 0 for w in winners),
         wins_second=sum(w == 2 for w in winners), resignations=sum(resigned),
         false_resignations=false_resignations,

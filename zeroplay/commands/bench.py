@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 
-from games import GAMES, Game
+from games import CONNECT4, GAMES, Game
 from zeroplay.agents import rollout_mcts
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import UniformEvaluator
@@ -99,6 +100,39 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
     return len(openings) * simulations / _best_of(repeats, work)
 
 
+def selfplay_throughput(quick: bool) -> dict:
+    """Self-play with the default Connect Four network (untrained weights: the work per
+    position is the same): positions a second and where the wall time goes."""
+    import torch
+
+    from zeroplay.network import NetworkEvaluator, PolicyValueNet
+    from zeroplay.runconfig import default_config
+    from zeroplay.selfplay import play_games
+
+    config = default_config("connect4")
+    selfplay = config.selfplay
+    if quick:
+        selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
+    torch.manual_seed(0)
+    net = PolicyValueNet(CONNECT4, config.network)
+    evaluator = NetworkEvaluator(net, torch.device("cpu"))
+    warm_up = replace(selfplay, games_per_iteration=2)
+    play_games(CONNECT4, evaluator, warm_up, seed=0)
+    _, stats = play_games(CONNECT4, evaluator, selfplay, seed=1)
+    other = stats.seconds - stats.inference_seconds - stats.search_seconds
+    return {
+        "games": stats.games,
+        "simulations": selfplay.simulations,
+        "network": config.network.as_dict(),
+        "positions_per_second": stats.positions_per_second,
+        "games_per_second": stats.games_per_second,
+        "inference_share": stats.inference_seconds / stats.seconds,
+        "search_share": stats.search_seconds / stats.seconds,
+        "other_share": other / stats.seconds,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     quick = args.quick
     repeats = 1 if quick else 3
@@ -115,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
         report["openspiel_mcts"][game.name] = theirs
         report["ratio"][game.name] = None if theirs is None else ours / theirs
     report["rollout_simulations_per_search"] = simulations
+    report["selfplay_connect4"] = selfplay_throughput(quick)
     if args.json:
         print(json.dumps(report))
         return 0
@@ -129,4 +164,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"  {name:>9}  OpenSpiel C++ MCTSBot:        {theirs:>12,.0f}   "
                   f"zeroplay is {report['ratio'][name]:.1f}x")
+    sp = report["selfplay_connect4"]
+    print(f"self-play, connect4, default network {sp['network']}, {sp['simulations']} sims:")
+    print(f"  {sp['positions_per_second']:.1f} positions/s ({sp['games']} games at once); "
+          f"wall time: inference {sp['inference_share']:.0%}, search "
+          f"{sp['search_share']:.0%}, other {sp['other_share']:.0%}")
     return 0

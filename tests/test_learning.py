@@ -1,0 +1,243 @@
+"""The learning loop: network, training, checkpoints, run folders (tiny configurations)."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from games import CONNECT4, TICTACTOE
+from zeroplay.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.runconfig import (
+    GatingConfig,
+    RunConfig,
+    SelfPlayConfig,
+    TrainingConfig,
+    from_toml,
+    to_toml,
+)
+from zeroplay.selfplay import play_games
+from zeroplay.training import augment, make_optimizer, train
+
+TINY = RunConfig(
+    game="tictactoe",
+    iterations=2,
+    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
+    selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
+    training=TrainingConfig(batch_size=32, steps_per_iteration=5),
+    gating=GatingConfig(games=4, simulations=8, opening_moves=0),
+)
+
+
+def zeroplay(*args: str, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
+                          text=True, timeout=300, **kwargs)
+
+
+def test_network_shapes_and_masking():
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    state, _ = CONNECT4.play_sequence("111111")
+    priors, value = NetworkEvaluator(net).policy_value(CONNECT4, state)
+    assert priors.shape == (7,) and priors[0] == 0.0  # column 1 is full
+    assert abs(priors.sum() - 1) < 1e-5 and -1 <= value <= 1
+
+
+def test_selfplay_targets_are_consistent():
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    samples, stats = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=0)
+    assert stats.games == 8 and stats.positions == len(samples)
+    assert stats.wins_first + stats.draws + stats.wins_second == 8
+    assert np.allclose(samples.policy.sum(axis=1), 1)
+    assert not (samples.policy[~samples.legal] > 0).any()  # no visits to illegal moves
+    assert set(np.unique(samples.value)) <= {-1.0, 0.0, 1.0}
+    # Outcomes alternate in sign along a decided game (each ply is the other player's view).
+    first_game = np.flatnonzero(samples.ply == 0)
+    end = first_game[1] if len(first_game) > 1 else len(samples)
+    values = samples.value[:end]
+    if values[0] != 0:
+        assert np.all(values[1:] == -values[:-1])
+
+
+def test_training_fits_a_fixed_small_batch():
+    torch.manual_seed(0)
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=1)
+    cfg = TrainingConfig(batch_size=len(samples), steps_per_iteration=1, learning_rate=1e-2,
+                         augment=False)
+    optimizer = make_optimizer(net, cfg)
+    rng = np.random.default_rng(0)
+    first = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng)
+    for _ in range(150):
+        last = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng)
+    assert last.value_loss < 0.5 * first.value_loss
+    assert last.policy_loss < first.policy_loss - 0.3
+
+
+@pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
+def test_augmentation_maps_positions_and_policies_together(game):
+    rng = np.random.default_rng(0)
+    positions = []
+    for _ in range(40):
+        state = game.initial_state()
+        for _ in range(int(rng.integers(0, 5))):
+            state = game.apply(state, int(rng.choice(game.legal_actions(state))))
+        positions.append(state)
+    planes = np.stack([game.encode(s) for s in positions])
+    legal = np.stack([game.legal_mask(s) for s in positions])
+    # A policy that is one-hot on the first legal move's child, checkable on the boards.
+    policy = np.zeros_like(legal, dtype=np.float32)
+    chosen = [int(np.flatnonzero(row)[0]) for row in legal]
+    policy[np.arange(len(positions)), chosen] = 1.0
+    out_planes, out_legal, out_policy = augment(game, planes, legal, policy, rng)
+    for i, state in enumerate(positions):
+        image_action = int(np.argmax(out_policy[i]))
+        # The transformed child: mark the chosen cell on the transformed planes and compare
+        # with the planes of the real child under the same symmetry.
+        symmetry = next(s for s in game.symmetries
+                        if np.array_equal(game.transform_planes(planes[i], s), out_planes[i])
+                        and np.array_equal(game.transform_policy(policy[i], s), out_policy[i]))
+        child = game.apply(state, chosen[i])
+        child_planes = game.transform_planes(game.encode(child), symmetry)
+        assert out_legal[i, image_action]
+        assert np.array_equal(game.transform_policy(legal[i], symmetry), out_legal[i])
+        # The child's side to move is the opponent: its opponent plane gained one stone.
+        gained = child_planes[1] - out_planes[i][0]
+        assert gained.sum() == 1
+
+
+def test_checkpoint_round_trip(tmp_path):
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    path = tmp_path / "c4.pt"
+    save_checkpoint(path, net, generation=3, step=42)
+    loaded, meta = load_checkpoint(path, CONNECT4)
+    assert meta["generation"] == 3 and meta["training_step"] == 42
+    assert meta["game"] == "connect4" and meta["network"]["channels"] == 8
+    x = torch.from_numpy(CONNECT4.encode(CONNECT4.initial_state())[None])
+    net.eval()
+    with torch.no_grad():
+        assert torch.allclose(net(x)[0], loaded(x)[0])
+
+
+class RunsCode:
+    """Unpickling this calls os.system, which must never happen."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_bad_checkpoints_fail_in_one_line_and_run_nothing(tmp_path):
+    net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    good = tmp_path / "ttt.pt"
+    save_checkpoint(good, net, 0, 0)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    not_checkpoint = tmp_path / "notes.pt"
+    not_checkpoint.write_text("hello")
+    marker = tmp_path / "pwned"
+    evil = tmp_path / "evil.pt"
+    with open(evil, "wb") as handle:
+        pickle.dump({"format": "zeroplay-checkpoint-1", "x": RunsCode(marker)}, handle)
+    torch_evil = tmp_path / "evil_torch.pt"
+    torch.save({"format": "zeroplay-checkpoint-1", "x": RunsCode(marker)}, torch_evil)
+    for path in (truncated, not_checkpoint, evil, torch_evil):
+        with pytest.raises(CheckpointError):
+            load_checkpoint(path, TICTACTOE)
+    with pytest.raises(CheckpointError, match="tictactoe checkpoint, not for connect4"):
+        load_checkpoint(good, CONNECT4)
+    for path, game in ((truncated, "tictactoe"), (evil, "tictactoe"),
+                       (torch_evil, "tictactoe"), (good, "connect4")):
+        result = zeroplay("analyze", "--game", game, "--agent", str(path), input="\n")
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in result.stderr
+    assert not marker.exists()
+
+
+def test_config_toml_round_trip_and_errors(tmp_path):
+    assert from_toml(to_toml(TINY), "tictactoe") == TINY
+    with pytest.raises(ValueError, match="unknown setting"):
+        from_toml("[training]\nbatchsize = 3\n", "tictactoe")
+    with pytest.raises(ValueError, match="expected int"):
+        from_toml("[training]\nbatch_size = 'x'\n", "tictactoe")
+
+
+def _write_tiny(tmp_path: Path) -> Path:
+    path = tmp_path / "tiny.toml"
+    path.write_text(to_toml(TINY))
+    return path
+
+
+def test_run_writes_every_artifact_and_resumes(tmp_path):
+    run = tmp_path / "run"
+    config = _write_tiny(tmp_path)
+    first = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--config",
+                     str(config), "--iterations", "1", "--quiet")
+    assert first.returncode == 0, first.stderr
+    for name in ("config.toml", "gen_0000.pt", "gen_0001.pt", "best.pt", "optimizer.pt",
+                 "replay.npz", "metrics.jsonl", "state.json"):
+        assert (run / name).is_file(), name
+    state = json.loads((run / "state.json").read_text())
+    assert state["iteration"] == 1
+    with np.load(run / "replay.npz") as data:
+        buffer_after_one = len(data["value"])
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in metrics] == [1]
+    for key in ("policy_loss", "value_loss", "policy_entropy", "samples_seen", "elo"):
+        assert key in metrics[0]
+    assert metrics[0]["selfplay"]["games_per_second"] > 0
+    second = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations", "2",
+                      "--quiet")
+    assert second.returncode == 0, second.stderr
+    assert json.loads((run / "state.json").read_text())["iteration"] == 2
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in metrics] == [1, 2]
+    with np.load(run / "replay.npz") as data:
+        assert len(data["value"]) == buffer_after_one + metrics[1]["selfplay"]["positions"]
+        assert sorted(set(data["generation"].tolist())) == [1, 2]
+    _, meta = load_checkpoint(run / "gen_0002.pt", TICTACTOE)
+    assert meta["generation"] == 2 and meta["training_step"] == 10
+
+
+def test_run_interrupted_by_sigint_resumes(tmp_path):
+    run = tmp_path / "run"
+    config = _write_tiny(tmp_path)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe", "--run",
+         str(run), "--config", str(config), "--iterations", "50", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.time() + 240
+    while time.time() < deadline and not (run / "state.json").exists():
+        time.sleep(0.2)
+    assert (run / "state.json").exists()
+    time.sleep(0.5)  # now most likely inside a later iteration
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert "Traceback" not in stderr and "resume" in stderr
+    done = json.loads((run / "state.json").read_text())["iteration"]
+    assert 1 <= done < 50
+    resumed = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations",
+                       str(done + 1), "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in metrics] == list(range(1, done + 2))
+
+
+def test_run_refuses_a_folder_that_is_not_a_run(tmp_path):
+    (tmp_path / "something.txt").write_text("x")
+    result = zeroplay("selfplay", "--game", "tictactoe", "--run", str(tmp_path), "--quiet")
+    assert result.returncode == 2 and "holds no run" in result.stderr
