@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from games import Game
+from zeroplay.errors import UserError
 from zeroplay.names import AGENT_HELP
 
 
-class AgentSpecError(ValueError):
+class AgentSpecError(UserError):
     """An ``--agent`` spelling that names no agent (a user mistake, reported in one line)."""
 
 

@@ -12,12 +12,13 @@ import torch
 
 from games import Game, get_game
 from zeroplay import __version__
+from zeroplay.errors import UserError
 from zeroplay.network import NetworkConfig, PolicyValueNet
 
 FORMAT = "zeroplay-checkpoint-1"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError):
     """A file that is not a usable checkpoint (reported to the user in one line)."""
 
 

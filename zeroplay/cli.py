@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from zeroplay import __version__
+from zeroplay.errors import UserError
 from zeroplay.names import AGENT_HELP, GAME_NAMES
 
 
@@ -168,6 +169,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             parser.error(f"unknown command {args.command}")
         return run(args)
+    except UserError as error:
+        print(f"zeroplay {args.command}: error: {error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -80,7 +80,15 @@ def masked_log_softmax(logits: torch.Tensor, legal: torch.Tensor) -> torch.Tenso
 def pick_device(name: str | None = None) -> torch.device:
     """``name`` if given, else CUDA when present, else the CPU."""
     if name:
-        return torch.device(name)
+        from zeroplay.errors import UserError
+
+        try:
+            device = torch.device(name)
+        except RuntimeError as error:
+            raise UserError(f"--device {name}: {error}") from None
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise UserError(f"--device {name}: no CUDA GPU is available here")
+        return device
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 

@@ -28,13 +28,14 @@ from zeroplay.agents import SearchAgent
 from zeroplay.arena import play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.config import SearchConfig
+from zeroplay.errors import UserError
 from zeroplay.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.runconfig import RunConfig, from_toml, to_toml
 from zeroplay.selfplay import Samples, play_games
 from zeroplay.training import make_optimizer, train
 
 
-class RunError(ValueError):
+class RunError(UserError):
     """A run folder that cannot be started or resumed (reported in one line)."""
 
 

@@ -6,6 +6,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 
+from zeroplay.errors import UserError
 from zeroplay.network import DEFAULT_NETWORKS, NetworkConfig
 
 
@@ -86,7 +87,7 @@ SECTIONS = {"network": NetworkConfig, "selfplay": SelfPlayConfig,
             "training": TrainingConfig, "gating": GatingConfig}
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A configuration file with unknown keys or values of the wrong type."""
 
 

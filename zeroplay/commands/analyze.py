@@ -8,7 +8,7 @@ import sys
 from typing import TextIO
 
 from games import IllegalMoveError, get_game
-from zeroplay.agents import Agent, AgentSpecError, make_agent
+from zeroplay.agents import Agent, make_agent
 
 
 def analyze_line(game, agent: Agent, line: str) -> dict:
@@ -54,10 +54,6 @@ def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    try:
-        agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
-    except AgentSpecError as error:
-        print(f"zeroplay analyze: error: {error}", file=sys.stderr)
-        return 2
+    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
     serve(game, agent, sys.stdin, sys.stdout)
     return 0

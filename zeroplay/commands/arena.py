@@ -9,7 +9,7 @@ import sys
 from tqdm import tqdm
 
 from games import get_game
-from zeroplay.agents import AgentSpecError, make_agent
+from zeroplay.agents import make_agent
 from zeroplay.arena import play_match
 
 DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
@@ -17,12 +17,8 @@ DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    try:
-        agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims)
-        agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims)
-    except AgentSpecError as error:
-        print(f"zeroplay arena: error: {error}", file=sys.stderr)
-        return 2
+    agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims)
+    agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims)
     plies = args.opening_moves
     if plies is None:
         plies = DEFAULT_OPENING_PLIES.get(game.name, 0)

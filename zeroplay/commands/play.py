@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from games import Game, IllegalMoveError, get_game
-from zeroplay.agents import Agent, AgentSpecError, make_agent
+from zeroplay.agents import Agent, make_agent
 
 HELP = """Commands:
   {moves}   play that move
@@ -155,11 +155,7 @@ class HumanGame:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    try:
-        agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
-    except AgentSpecError as error:
-        print(f"zeroplay play: error: {error}", file=sys.stderr)
-        return 2
+    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
     human = 1 if args.human_first else 2
     print(f"{game.name}: you are player {human} ({'X' if human == 1 else 'O'}), "
           f"the engine is {agent.name}. Type help for commands.", flush=True)

@@ -7,10 +7,9 @@ import signal
 import sys
 from pathlib import Path
 
-from zeroplay.checkpoint import CheckpointError
 from zeroplay.network import pick_device
-from zeroplay.run import Run, RunError
-from zeroplay.runconfig import ConfigError, default_config, load_config_file
+from zeroplay.run import Run
+from zeroplay.runconfig import default_config, load_config_file
 
 
 def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C does
@@ -19,19 +18,11 @@ def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C does
 
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.run)
-    try:
-        config = load_config_file(Path(args.config), args.game) if args.config else (
-            default_config(args.game)
-        )
-        device = pick_device(args.device)
-        session = Run.open(folder, args.game, config, device, quiet=args.quiet)
-    except (ConfigError, RunError, CheckpointError, RuntimeError) as error:
-        print(f"zeroplay selfplay: error: {error}", file=sys.stderr)
-        return 2
-    if session.config.game != args.game:
-        print(f"zeroplay selfplay: error: {folder} is a {session.config.game} run",
-              file=sys.stderr)
-        return 2
+    config = load_config_file(Path(args.config), args.game) if args.config else (
+        default_config(args.game)
+    )
+    device = pick_device(args.device)
+    session = Run.open(folder, args.game, config, device, quiet=args.quiet)
     target = args.iterations or session.config.iterations
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
