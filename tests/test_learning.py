@@ -241,3 +241,27 @@ def test_run_refuses_a_folder_that_is_not_a_run(tmp_path):
     (tmp_path / "something.txt").write_text("x")
     result = zeroplay("selfplay", "--game", "tictactoe", "--run", str(tmp_path), "--quiet")
     assert result.returncode == 2 and "holds no run" in result.stderr
+
+
+def test_checkpoint_agents_in_analyze_and_arena(tmp_path):
+    torch.manual_seed(0)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    path = tmp_path / "c4.pt"
+    save_checkpoint(path, net, 1, 1)
+    raw_policy, raw_value = NetworkEvaluator(net).policy_value(
+        CONNECT4, CONNECT4.play_sequence("4453")[0])
+    searched = zeroplay("analyze", "--game", "connect4", "--agent", str(path), "--sims", "50",
+                        input="4453\n")
+    record = json.loads(searched.stdout)
+    assert sum(record["visits"].values()) == 50
+    assert record["network_value"] == pytest.approx(raw_value, abs=1e-3)
+    assert record["network_policy"]["1"] == pytest.approx(raw_policy[0], abs=1e-3)
+    raw = json.loads(zeroplay("analyze", "--game", "connect4", "--agent", str(path), "--sims",
+                              "0", input="4453\n").stdout)
+    assert "visits" not in raw
+    assert raw["best"] == str(int(np.argmax(raw_policy)) + 1)
+    assert raw["value"] == pytest.approx(raw_value, abs=1e-3)
+    match = zeroplay("arena", str(path), "random", "--game", "connect4", "--games", "4",
+                     "--sims", "8", "--json")
+    assert match.returncode == 0, match.stderr
+    assert json.loads(match.stdout)["games"] == 4

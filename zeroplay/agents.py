@@ -31,6 +31,8 @@ class Analysis:
     policy: np.ndarray | None = None
     value: float | None = None
     visits: np.ndarray | None = None
+    network_policy: np.ndarray | None = None  # the raw network's, before any search
+    network_value: float | None = None
 
 
 class Agent:
@@ -146,8 +148,12 @@ class SearchAgent(Agent):
         best = self.searcher.choose(0, self.temperature)
         solved = self.searcher.root_solved(0)
         value = self.searcher.value(0) if solved is None else float(solved)
-        return Analysis(best=best, policy=visits / max(1, visits.sum()), value=value,
-                        visits=visits)
+        analysis = Analysis(best=best, policy=visits / max(1, visits.sum()), value=value,
+                            visits=visits)
+        if hasattr(self.evaluator, "policy_value"):
+            analysis.network_policy, analysis.network_value = self.evaluator.policy_value(
+                self.game, state)
+        return analysis
 
 
 def rollout_mcts(game: Game, simulations: int, seed: int | None = None) -> SearchAgent:

@@ -36,14 +36,17 @@ def analyze_line(game, agent: Agent, line: str) -> dict:
             game.format_move(a): int(n) for a, n in enumerate(analysis.visits) if n > 0
         }
     if analysis.policy is not None and agent.name != "random":
-        record["policy"] = {
-            game.format_move(a): round(float(p), 4)
-            for a, p in enumerate(analysis.policy)
-            if p > 0
-        }
+        record["policy"] = _per_move(game, analysis.policy)
     if analysis.value is not None:
         record["value"] = round(float(analysis.value), 4)
+    if analysis.network_policy is not None:
+        record["network_policy"] = _per_move(game, analysis.network_policy)
+        record["network_value"] = round(float(analysis.network_value), 4)
     return record
+
+
+def _per_move(game, probabilities) -> dict[str, float]:
+    return {game.format_move(a): round(float(p), 4) for a, p in enumerate(probabilities) if p > 0}
 
 
 def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
