@@ -266,3 +266,13 @@ def test_mcts_beats_random_connect4():
     result = play_match(CONNECT4, make_agent("mcts:200", CONNECT4, seed=0),
                         make_agent("random", CONNECT4, seed=1), 100, opening_plies=2)
     assert result.wins >= 95
+
+
+def test_single_tree_gathers_a_minimum_batch_with_virtual_loss():
+    evaluator = PythonUniform()
+    config = SearchConfig(simulations=400, min_batch_leaves=8)
+    searcher = searched(CONNECT4, "", evaluator, config)
+    assert searcher.visit_counts(0).sum() == 400
+    # 1 root expansion + 400 / 8 = 50 full batches; a batch ends early only on a collision
+    # (two walks reaching the same pending leaf), which is rare.
+    assert 51 <= evaluator.batches <= 60

@@ -178,6 +178,7 @@ class PolicyAgent(Agent):
 
 
 DEFAULT_NETWORK_SIMULATIONS = 200
+NETWORK_MIN_BATCH = 8
 
 
 def network_agent(path: str, game: Game, seed: int | None = None,
@@ -196,7 +197,10 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
     sims = simulations or DEFAULT_NETWORK_SIMULATIONS
-    return SearchAgent(game, evaluator, SearchConfig(simulations=sims), seed,
+    # At least 8 leaves per network call (virtual loss within a tree when few games are
+    # searched) keep a single game from paying one forward pass per simulation.
+    config = SearchConfig(simulations=sims, min_batch_leaves=NETWORK_MIN_BATCH)
+    return SearchAgent(game, evaluator, config, seed,
                        name=f"{name} ({sims} sims)")
 
 

@@ -35,6 +35,9 @@ class SearchConfig:
     dirichlet_epsilon: float = 0.0  # 0: no root noise (play); self-play sets 0.25
     virtual_loss: float = 1.0
     leaves_per_tree: int = 1  # >1 gathers several leaves a tree per batch (virtual loss)
+    # Gather at least this many leaves per evaluator call, raising leaves_per_tree when few
+    # trees are searched (a single game against a network).
+    min_batch_leaves: int = 1
     reuse_tree: bool = True
 
     def params(self, typical_legal_moves: float) -> SearchParams:

@@ -35,7 +35,7 @@ class Searcher:
         per_search = (config.simulations + 1) * game.num_actions + 1
         capacity = 2 * per_search if config.reuse_tree else per_search
         self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
-        batch = num_trees * max(1, config.leaves_per_tree)
+        batch = num_trees * max(1, config.leaves_per_tree) + max(1, config.min_batch_leaves)
         self.leaves = search.make_leaf_buffer(
             batch, game.num_actions, (game.num_planes, *game.board_shape)
         )
@@ -67,7 +67,8 @@ class Searcher:
 
     def _search(self, slots: np.ndarray, simulations: int | None, add_noise: bool) -> None:
         target = self.config.simulations if simulations is None else simulations
-        leaves_per_tree = max(1, self.config.leaves_per_tree)
+        leaves_per_tree = max(1, self.config.leaves_per_tree,
+                              -(-self.config.min_batch_leaves // max(1, len(slots))))
         search.begin_search(self.tree, slots, add_noise, self.params)
         kind = self.evaluator.compiled_kind
         gid = self.game.game_id
