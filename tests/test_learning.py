@@ -197,6 +197,8 @@ def test_run_writes_every_artifact_and_resumes(tmp_path):
     assert [m["iteration"] for m in metrics] == [1]
     for key in ("policy_loss", "value_loss", "policy_entropy", "samples_seen", "elo"):
         assert key in metrics[0]
+    stages = metrics[0]["value_loss_by_stage"]
+    assert set(stages) <= {"opening", "middle", "end"} and "opening" in stages
     assert metrics[0]["selfplay"]["games_per_second"] > 0
     second = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations", "2",
                       "--quiet")

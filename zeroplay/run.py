@@ -208,6 +208,7 @@ class Run:
             "promoted": promoted,
             "policy_loss": train_stats.policy_loss,
             "value_loss": train_stats.value_loss,
+            "value_loss_by_stage": train_stats.value_loss_by_stage,
             "policy_entropy": train_stats.policy_entropy,
             "target_entropy": train_stats.target_entropy,
             "learning_rate": train_stats.learning_rate,

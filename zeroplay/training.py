@@ -36,6 +36,7 @@ class TrainStats:
     steps: int
     samples_seen: int
     learning_rate: float
+    value_loss_by_stage: dict[str, float]  # opening / middle / end: thirds of the longest game
 
 
 def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Optimizer:
@@ -63,6 +64,9 @@ def train(
         group["lr"] = lr
     net.train()
     totals = np.zeros(4)
+    stage_error = np.zeros(3)
+    stage_count = np.zeros(3)
+    stage_edges = np.array([game.max_game_length / 3, 2 * game.max_game_length / 3])
     for _ in range(cfg.steps_per_iteration):
         rows = rng.integers(len(buffer), size=min(cfg.batch_size, len(buffer)))
         planes, legal, policy = buffer.planes[rows], buffer.legal[rows], buffer.policy[rows]
@@ -85,6 +89,10 @@ def train(
             entropy = -(p * log_p.clamp_min(-30)).sum(dim=1).mean()
             target_log = torch.log(target_policy.clamp_min(1e-12))
             target_entropy = -(target_policy * target_log).sum(dim=1).mean()
+            errors = ((value - target_value) ** 2).cpu().numpy()
+        stages = np.searchsorted(stage_edges, buffer.ply[rows], side="right")
+        np.add.at(stage_error, stages, errors)
+        np.add.at(stage_count, stages, 1)
         totals += [policy_loss.item(), value_loss.item(), entropy.item(), target_entropy.item()]
         if on_step:
             on_step()
@@ -93,4 +101,9 @@ def train(
     mean = totals / max(1, steps)
     return TrainStats(policy_loss=mean[0], value_loss=mean[1], policy_entropy=mean[2],
                       target_entropy=mean[3], steps=steps,
-                      samples_seen=steps * cfg.batch_size, learning_rate=lr)
+                      samples_seen=steps * cfg.batch_size, learning_rate=lr,
+                      value_loss_by_stage={
+                          name: float(stage_error[i] / stage_count[i])
+                          for i, name in enumerate(("opening", "middle", "end"))
+                          if stage_count[i]
+                      })
