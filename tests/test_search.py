@@ -276,3 +276,9 @@ def test_single_tree_gathers_a_minimum_batch_with_virtual_loss():
     # 1 root expansion + 400 / 8 = 50 full batches; a batch ends early only on a collision
     # (two walks reaching the same pending leaf), which is rare.
     assert 51 <= evaluator.batches <= 60
+
+
+def test_sims_option_leaves_an_explicit_mcts_count_alone():
+    assert make_agent("mcts:50", CONNECT4, simulations=7).config.simulations == 50
+    assert make_agent("mcts", CONNECT4, simulations=7).config.simulations == 7
+    assert make_agent("mcts", CONNECT4).config.simulations == 1000

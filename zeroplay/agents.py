@@ -215,8 +215,9 @@ def make_agent(
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
-    ``simulations`` overrides the spelling's simulation count (``--sims``; 0 is the raw
-    network). ``None`` is the default agent for the game (the shipped checkpoint).
+    ``simulations`` (``--sims``) is the simulation count of checkpoint agents (0: the raw
+    network) and of a bare ``mcts``; ``mcts:N`` keeps its N. ``None`` is the default agent for
+    the game (the shipped checkpoint).
     """
     spec = (spec or default_agent_spec(game)).strip()
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
@@ -230,8 +231,10 @@ def make_agent(
             raise AgentSpecError(f"'perfect' plays tic-tac-toe only, not {game.name}")
         return PerfectAgent(game, seed)
     if spec.startswith("mcts"):
-        count = spec[4:].lstrip(":") or "1000"
-        if not count.isdigit() or int(count) < 1:
+        count = spec[4:].lstrip(":")
+        if count and (not count.isdigit() or int(count) < 1):
             raise AgentSpecError(f"bad agent {spec!r}: expected mcts:N with N >= 1")
-        return rollout_mcts(game, simulations or int(count), seed)
+        # An explicit mcts:N keeps its N (so `arena PATH mcts:1000 --sims 800` changes only
+        # the checkpoint); a bare "mcts" takes --sims, or 1000.
+        return rollout_mcts(game, int(count) if count else (simulations or 1000), seed)
     raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP})")

@@ -145,8 +145,8 @@ def _non_negative(text: str) -> int:
 
 def _add_sims(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sims", type=_non_negative, default=None,
-                        help="simulations a move for searching agents (overrides mcts:N; "
-                        "0 = a checkpoint's raw policy)")
+                        help="simulations a move for checkpoint agents (0 = the raw policy) "
+                        "and a bare 'mcts'; mcts:N keeps its N")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,73 @@
+"""How strong a Connect Four agent is: matches, and the mistake rate on Pons' test sets.
+
+    python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N]
+        [--pons DIR] [--positions 200] [--opponents mcts:1000,random]
+
+Matches: 100 games against each opponent (colours alternate, 2-move random openings).
+Mistake rate (the metric AlphaZero.jl reports): on positions of Pascal Pons' test sets, the
+share where the agent's move is not among the moves that keep the best game-theoretic
+outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
+``../shared/benchmarks/connect4-pons``; nothing is copied into the project.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from games import CONNECT4
+from zeroplay.agents import make_agent
+from zeroplay.arena import play_match
+
+SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+
+
+def mistake_rate(agent, labels: Path, limit: int) -> dict:
+    """Mistakes among the first ``limit`` positions of a label file where a mistake is
+    possible (some legal move loses the best outcome)."""
+    mistakes = positions = 0
+    for line in labels.read_text().splitlines()[1:]:
+        moves, _score, scores, best = line.split("\t")
+        legal = [i for i, v in enumerate(scores.split(",")) if v != "x"]
+        if len(best) == len(legal):
+            continue  # every legal move keeps the outcome: no mistake possible
+        state, _ = CONNECT4.play_sequence(moves)
+        agent.reset(1)
+        move = agent.analyze(state).best
+        mistakes += str(move + 1) not in best
+        positions += 1
+        if positions >= limit:
+            break
+    return {"positions": positions, "mistakes": mistakes,
+            "mistake_rate": mistakes / max(1, positions)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("agent")
+    parser.add_argument("--games", type=int, default=100)
+    parser.add_argument("--sims", type=int, default=None)
+    parser.add_argument("--opponents", default="mcts:1000,random")
+    parser.add_argument("--pons", type=Path, default=None, help="the connect4-pons folder")
+    parser.add_argument("--positions", type=int, default=200, help="per test set")
+    args = parser.parse_args()
+    report: dict = {"agent": args.agent, "sims": args.sims, "matches": {}, "mistakes": {}}
+    for opponent in filter(None, args.opponents.split(",")):
+        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims)
+        result = play_match(CONNECT4, agent, make_agent(opponent, CONNECT4, seed=1),
+                            args.games, opening_plies=2, seed=0)
+        report["matches"][opponent] = result.as_dict()
+        print(json.dumps({opponent: result.as_dict()}), flush=True)
+    if args.pons:
+        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims)
+        for name in SETS:
+            labels = args.pons / "labels" / f"{name}.tsv"
+            if labels.exists():
+                report["mistakes"][name] = mistake_rate(agent, labels, args.positions)
+                print(json.dumps({name: report["mistakes"][name]}), flush=True)
+    print(json.dumps(report))
+
+
+if __name__ == "__main__":
+    main()
