@@ -80,6 +80,8 @@ class Run:
     def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
              quiet: bool = False) -> Run:
         folder = Path(folder)
+        if folder.exists() and not folder.is_dir():
+            raise RunError(f"{folder} is a file, not a run folder")
         config_path = folder / "config.toml"
         if config_path.exists():
             stored = from_toml(config_path.read_text(), game)
