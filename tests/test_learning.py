@@ -267,3 +267,20 @@ def test_checkpoint_agents_in_analyze_and_arena(tmp_path):
                      "--sims", "8", "--json")
     assert match.returncode == 0, match.stderr
     assert json.loads(match.stdout)["games"] == 4
+
+
+def test_run_can_start_from_a_checkpoint(tmp_path):
+    torch.manual_seed(3)
+    start = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=4, value_hidden=4))
+    init = tmp_path / "start.pt"
+    save_checkpoint(init, start, 7, 70)
+    run = tmp_path / "run"
+    result = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--config",
+                      str(_write_tiny(tmp_path)), "--init", str(init), "--iterations", "1",
+                      "--quiet")
+    assert result.returncode == 0, result.stderr
+    gen0, _ = load_checkpoint(run / "gen_0000.pt", TICTACTOE)
+    assert gen0.config == start.config  # the checkpoint's architecture, not the config's
+    for key, value in start.state_dict().items():
+        assert torch.equal(gen0.state_dict()[key], value)
+    assert from_toml((run / "config.toml").read_text(), "tictactoe").network == start.config

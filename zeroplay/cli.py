@@ -124,6 +124,9 @@ def _add_selfplay(commands) -> None:
     selfplay.add_argument("--run", required=True, metavar="DIR", help="the run folder")
     selfplay.add_argument("--config", metavar="FILE",
                           help="a TOML configuration for a new run (default: the game's)")
+    selfplay.add_argument("--init", metavar="CHECKPOINT",
+                          help="start a new run from these weights (e.g. a shipped "
+                          "checkpoint) instead of a random network")
     selfplay.add_argument("--iterations", type=_positive, default=None,
                           help="stop when the run has this many iterations (default: config)")
     selfplay.add_argument("--device", default=None, help="torch device (default: cuda if "

@@ -16,7 +16,7 @@ import io
 import json
 import shutil
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -78,7 +78,9 @@ class Run:
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
-             quiet: bool = False) -> Run:
+             quiet: bool = False, init: Path | None = None) -> Run:
+        """Resume the run in ``folder``, or start one there (from the weights of the
+        checkpoint ``init`` when given, whose architecture then replaces the configured)."""
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise RunError(f"{folder} is a file, not a run folder")
@@ -90,8 +92,15 @@ class Run:
             return run
         if folder.exists() and any(folder.iterdir()):
             raise RunError(f"{folder} is not empty and holds no run (no config.toml)")
+        start_net = None
+        if init is not None:
+            start_net, _ = load_checkpoint(init, get_game(game))
+            config = replace(config, network=start_net.config)
         folder.mkdir(parents=True, exist_ok=True)
         run = cls(folder, config, device, quiet)
+        if start_net is not None:
+            save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
+            shutil.copyfile(run._checkpoint(0), folder / "best.pt")
         _write_text(config_path, to_toml(config))
         return run
 

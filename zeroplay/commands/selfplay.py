@@ -22,7 +22,10 @@ def run(args: argparse.Namespace) -> int:
         default_config(args.game)
     )
     device = pick_device(args.device)
-    session = Run.open(folder, args.game, config, device, quiet=args.quiet)
+    init = Path(args.init) if args.init else None
+    session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init)
+    if init is not None and session.iteration > 0:
+        print(f"note: {folder} already holds a run; --init is ignored", file=sys.stderr)
     target = args.iterations or session.config.iterations
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
