@@ -177,7 +177,10 @@ class PolicyAgent(Agent):
         return Analysis(best=int(np.argmax(policy)), policy=policy, value=value)
 
 
-DEFAULT_NETWORK_SIMULATIONS = 200
+# Simulations a move for checkpoint agents without --sims. Connect Four: the shipped network
+# scored 0.765 against mcts:1000 at 200 and 0.835 at 800 (100 games each); a move still
+# takes well under a second.
+DEFAULT_NETWORK_SIMULATIONS = {"tictactoe": 200, "connect4": 800}
 NETWORK_MIN_BATCH = 8
 
 
@@ -196,7 +199,7 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     name = f"{Path(path).name}"
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
-    sims = simulations or DEFAULT_NETWORK_SIMULATIONS
+    sims = simulations or DEFAULT_NETWORK_SIMULATIONS.get(game.name, 200)
     # At least 8 leaves per network call (virtual loss within a tree when few games are
     # searched) keep a single game from paying one forward pass per simulation.
     config = SearchConfig(simulations=sims, min_batch_leaves=NETWORK_MIN_BATCH)

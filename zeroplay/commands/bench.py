@@ -164,6 +164,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"  {name:>9}  OpenSpiel C++ MCTSBot:        {theirs:>12,.0f}   "
                   f"zeroplay is {report['ratio'][name]:.1f}x")
+            if name == "tictactoe":
+                print("             (not like for like: OpenSpiel's solver proves the small game "
+                      "and stops its search early; zeroplay runs every simulation)")
     sp = report["selfplay_connect4"]
     print(f"self-play, connect4, default network {sp['network']}, {sp['simulations']} sims:")
     print(f"  {sp['positions_per_second']:.1f} positions/s ({sp['games']} games at once); "
