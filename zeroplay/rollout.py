@@ -31,8 +31,15 @@ def playout(game_id, num_actions, state, rng, slot) -> float:
 
     Returns the result from the view of the side to move at ``state``: 1 win, 0 draw, -1 loss.
     """
-    work = state.copy()
+    work = np.empty_like(state)
     legal = np.zeros(num_actions, dtype=np.bool_)
+    return playout_with(game_id, state, rng, slot, work, legal)
+
+
+@njit(cache=True)
+def playout_with(game_id, state, rng, slot, work, legal) -> float:
+    """``playout`` with caller-owned scratch arrays (no allocation: the search's hot path)."""
+    work[:] = state
     start_ply = work[PLY]
     while work[STATUS] == 0:
         dispatch.apply_action(game_id, work, random_action(game_id, work, rng, slot, legal))

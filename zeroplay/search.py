@@ -24,7 +24,7 @@ from numba import njit
 from games import dispatch
 from games.base import STATE_SIZE
 from zeroplay import rng as rng_mod
-from zeroplay.rollout import playout
+from zeroplay.rollout import playout_with
 from zeroplay.tree import init_node
 
 UNIFORM, ROLLOUT = 0, 1  # compiled evaluator kinds
@@ -263,6 +263,8 @@ def expand_and_backup(game_id, tree, count, leaves, priors, values, params) -> N
 def evaluate_compiled(game_id, kind, tree, count, leaves) -> None:
     """Uniform priors; value 0 (``UNIFORM``) or one random playout's result (``ROLLOUT``)."""
     num_actions = leaves.legal.shape[1]
+    work = np.empty(STATE_SIZE, dtype=np.int64)
+    scratch_legal = np.empty(num_actions, dtype=np.bool_)
     for i in range(count):
         legal_count = 0
         for a in range(num_actions):
@@ -270,8 +272,8 @@ def evaluate_compiled(game_id, kind, tree, count, leaves) -> None:
         for a in range(num_actions):
             leaves.priors[i, a] = leaves.legal[i, a] / legal_count
         if kind == ROLLOUT:
-            leaves.values[i] = playout(game_id, num_actions, leaves.state[i], tree.rng,
-                                       leaves.tree[i])
+            leaves.values[i] = playout_with(game_id, leaves.state[i], tree.rng, leaves.tree[i],
+                                            work, scratch_legal)
         else:
             leaves.values[i] = 0.0
 
