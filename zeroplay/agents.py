@@ -69,7 +69,7 @@ class RandomAgent(Agent):
     def analyze(self, state: np.ndarray) -> Analysis:
         legal = self.game.legal_mask(state)
         actions = np.flatnonzero(legal)
-        return Analysis(best=int(self.rng.choice(actions)), policy=legal / legal.sum())
+        return Analysis(best=int(self.rng.choice(actions)))
 
 
 class PerfectAgent(Agent):

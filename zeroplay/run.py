@@ -204,9 +204,9 @@ class Run:
         # 5. save: checkpoints and buffer first, state.json last (the commit point)
         save_checkpoint(self._checkpoint(iteration), latest, iteration, step,
                         extra={"elo": elo[str(iteration)]})
-        buffer_bytes = io.BytesIO()
-        torch.save(optimizer.state_dict(), buffer_bytes)
-        atomic_write_bytes(opt_path, lambda handle: handle.write(buffer_bytes.getvalue()))
+        optimizer_bytes = io.BytesIO()
+        torch.save(optimizer.state_dict(), optimizer_bytes)
+        atomic_write_bytes(opt_path, lambda handle: handle.write(optimizer_bytes.getvalue()))
         if promoted:
             best_generation = iteration
             shutil.copyfile(self._checkpoint(iteration), self.folder / ".best.pt.tmp")

@@ -101,7 +101,6 @@ def reroot(tree, b, new_root) -> None:
 
     Breadth-first copy into scratch arrays keeps each child block contiguous.
     """
-    count = 0
     order = np.empty(tree.node_count[b], dtype=np.int32)  # old index, in new order
     new_index = np.full(tree.node_count[b], -1, dtype=np.int32)
     order[0] = new_root

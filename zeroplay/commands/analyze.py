@@ -35,7 +35,7 @@ def analyze_line(game, agent: Agent, line: str) -> dict:
         record["visits"] = {
             game.format_move(a): int(n) for a, n in enumerate(analysis.visits) if n > 0
         }
-    if analysis.policy is not None and agent.name != "random":
+    if analysis.policy is not None:
         record["policy"] = _per_move(game, analysis.policy)
     if analysis.value is not None:
         record["value"] = round(float(analysis.value), 4)
