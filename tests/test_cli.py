@@ -57,7 +57,8 @@ def test_unknown_agent_is_one_line_status_2():
 
 def test_analyze_fields_and_errors():
     lines = ["4453", "", "1111111", "1212121", "4x", "123456789", "12121212"]
-    result = zeroplay("analyze", "--game", "connect4", "--seed", "1", stdin="\n".join(lines))
+    result = zeroplay("analyze", "--game", "connect4", "--agent", "random", "--seed", "1",
+                      stdin="\n".join(lines))
     assert result.returncode == 0
     records = [json.loads(line) for line in result.stdout.splitlines()]
     assert [r["moves"] for r in records] == lines
@@ -75,7 +76,8 @@ def test_analyze_fields_and_errors():
 
 def test_analyze_random_agent_is_reproducible_with_a_seed():
     stdin = "\n".join(["", "4", "44", "444"] * 20)
-    runs = [zeroplay("analyze", "--game", "connect4", "--seed", "5", stdin=stdin).stdout
+    runs = [zeroplay("analyze", "--game", "connect4", "--agent", "random", "--seed", "5",
+                     stdin=stdin).stdout
             for _ in range(2)]
     assert runs[0] == runs[1]
     bests = {json.loads(line)["best"] for line in runs[0].splitlines()}
@@ -85,7 +87,8 @@ def test_analyze_random_agent_is_reproducible_with_a_seed():
 def test_analyze_answers_each_line_before_the_next_arrives():
     # Interactive use: write one line, read its answer, then write the next.
     process = subprocess.Popen(
-        [sys.executable, "-m", "zeroplay.cli", "analyze", "--game", "tictactoe"],
+        [sys.executable, "-m", "zeroplay.cli", "analyze", "--game", "tictactoe", "--agent",
+         "random"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:

@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_game(analyze)
     analyze.add_argument(
-        "--agent", default="random", help=f"who picks 'best': {AGENT_HELP} (default: %(default)s)"
+        "--agent", default=None,
+        help=f"who picks 'best': {AGENT_HELP} (default: the shipped checkpoint for the game)",
     )
     _add_sims(analyze)
     analyze.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
@@ -85,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     arena.add_argument("agent_a", metavar="A", help=f"first agent: {AGENT_HELP}")
-    arena.add_argument("agent_b", metavar="B", help="second agent (same spellings)")
+    arena.add_argument("agent_b", metavar="B", nargs="?", default=None,
+                       help="second agent, same spellings (default: the shipped checkpoint)")
     _add_game(arena)
     arena.add_argument("--games", type=_positive, default=100, help="games (default 100)")
     arena.add_argument("--opening-moves", type=_non_negative, default=None,

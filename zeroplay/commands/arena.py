@@ -19,19 +19,20 @@ def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
     agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims)
     agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims)
+    name_a, name_b = agent_a.name, agent_b.name
     plies = args.opening_moves
     if plies is None:
         plies = DEFAULT_OPENING_PLIES.get(game.name, 0)
-    with tqdm(total=args.games, desc=f"{args.agent_a} vs {args.agent_b}", unit="game",
+    with tqdm(total=args.games, desc=f"{name_a} vs {name_b}", unit="game",
               file=sys.stderr, disable=None) as bar:
         result = play_match(game, agent_a, agent_b, args.games, opening_plies=plies,
                             seed=args.seed, on_game_end=lambda: bar.update(1))
     if args.json:
         print(json.dumps(result.as_dict()))
         return 0
-    print(f"{args.agent_a} vs {args.agent_b}, {game.name}, {result.games} games "
+    print(f"{name_a} vs {name_b}, {game.name}, {result.games} games "
           f"(colours alternating, {plies}-move random openings)")
-    print(f"  {args.agent_a}: {result.wins} wins, {result.draws} draws, {result.losses} losses; "
+    print(f"  {name_a}: {result.wins} wins, {result.draws} draws, {result.losses} losses; "
           f"score {result.score:.3f}")
     print(f"  Elo difference: {result.elo:+.0f} (95% interval {result.elo_low:+.0f} to "
           f"{result.elo_high:+.0f})")
