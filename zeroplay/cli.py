@@ -45,12 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     _add_game(analyze)
-    analyze.add_argument(
-        "--agent", default=None,
-        help=f"who picks 'best': {AGENT_HELP} (default: the shipped checkpoint for the game)",
-    )
-    _add_sims(analyze)
-    analyze.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
+    _add_agent(analyze, "who picks 'best'")
 
     play = commands.add_parser(
         "play",
@@ -63,17 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     play.add_argument("--human", action="store_true", help="a human plays one side (default)")
     _add_game(play)
-    play.add_argument(
-        "--agent", default=None,
-        help=f"the engine: {AGENT_HELP} (default: the shipped checkpoint for the game)",
-    )
+    _add_agent(play, "the engine")
     order = play.add_mutually_exclusive_group()
     order.add_argument("--human-first", dest="human_first", action="store_true", default=True,
                        help="you move first (default)")
     order.add_argument("--human-second", dest="human_first", action="store_false",
                        help="the engine moves first")
-    _add_sims(play)
-    play.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
     play.add_argument("--no-color", action="store_true", help="plain letters, no colours")
 
     arena = commands.add_parser(
@@ -106,9 +96,19 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_selfplay(commands)
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
+    _add_selfplay(commands)
     return parser
+
+
+def _add_agent(parser: argparse.ArgumentParser, role: str) -> None:
+    """--agent, --sims and --seed: the options of every command that plays one agent."""
+    parser.add_argument(
+        "--agent", default=None,
+        help=f"{role}: {AGENT_HELP} (default: the shipped checkpoint for the game)",
+    )
+    _add_sims(parser)
+    parser.add_argument("--seed", type=int, default=None, help="random seed (reproducible)")
 
 
 def _add_selfplay(commands) -> None:

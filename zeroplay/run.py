@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import json
-import shutil
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -100,7 +99,7 @@ class Run:
         run = cls(folder, config, device, quiet)
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
-            shutil.copyfile(run._checkpoint(0), folder / "best.pt")
+            run._publish_best(0)
         _write_text(config_path, to_toml(config))
         return run
 
@@ -133,12 +132,17 @@ class Run:
     def _checkpoint(self, generation: int) -> Path:
         return self.folder / f"gen_{generation:04d}.pt"
 
+    def _publish_best(self, generation: int) -> None:
+        """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here)."""
+        data = self._checkpoint(generation).read_bytes()
+        atomic_write_bytes(self.folder / "best.pt", lambda handle: handle.write(data))
+
     def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
         if self.iteration == 0 and not self._checkpoint(0).exists():
             torch.manual_seed(self.config.seed)
             net = PolicyValueNet(self.game, self.config.network)
             save_checkpoint(self._checkpoint(0), net, 0, 0)
-            shutil.copyfile(self._checkpoint(0), self.folder / "best.pt")
+            self._publish_best(0)
         latest, _ = load_checkpoint(self._checkpoint(self.iteration), self.game, self.device)
         best, _ = load_checkpoint(self._checkpoint(self.state["best_generation"]), self.game,
                                   self.device)
@@ -209,8 +213,7 @@ class Run:
         atomic_write_bytes(opt_path, lambda handle: handle.write(optimizer_bytes.getvalue()))
         if promoted:
             best_generation = iteration
-            shutil.copyfile(self._checkpoint(iteration), self.folder / ".best.pt.tmp")
-            Path(self.folder / ".best.pt.tmp").replace(self.folder / "best.pt")
+            self._publish_best(iteration)
         _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
         record = {
             "iteration": iteration,

@@ -26,12 +26,6 @@ def _use_color(args: argparse.Namespace) -> bool:
     return sys.stdout.isatty()
 
 
-def _describe_value(value: float | None) -> str:
-    if value is None:
-        return ""
-    return f"evaluation {value:+.2f} for the engine"
-
-
 class HumanGame:
     def __init__(self, game: Game, agent: Agent, human_player: int, color: bool):
         self.game = game
@@ -61,7 +55,9 @@ class HumanGame:
         self.agent.observe(np.array([0]), np.array([action]))
         self.state = self.game.apply(self.state, action)
         self.history.append(action)
-        details = [_describe_value(analysis.value)] if analysis.value is not None else []
+        details = []
+        if analysis.value is not None:
+            details.append(f"evaluation {analysis.value:+.2f} for the engine")
         if analysis.visits is not None:
             details.append(f"{int(analysis.visits.sum())} visits")
         details.append(f"{seconds:.2f} s")
