@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,10 @@ import torch
 
 from games import CONNECT4, TICTACTOE
 from zeroplay.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet, fused_for_inference
+from zeroplay.run import _load_buffer, _save_buffer
 from zeroplay.runconfig import (
+    EvaluationConfig,
     GatingConfig,
     RunConfig,
     SelfPlayConfig,
@@ -66,6 +69,68 @@ def test_selfplay_targets_are_consistent():
     values = samples.value[:end]
     if values[0] != 0:
         assert np.all(values[1:] == -values[:-1])
+
+
+def test_folded_batchnorm_gives_the_same_outputs():
+    torch.manual_seed(0)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=2, channels=8, value_hidden=8))
+    for module in net.modules():  # running statistics far from the identity
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.running_mean.uniform_(-1, 1)
+            module.running_var.uniform_(0.2, 3)
+            module.weight.data.uniform_(0.5, 2)
+            module.bias.data.uniform_(-1, 1)
+    net.eval()
+    x = torch.randn(16, CONNECT4.num_planes, 6, 7)
+    fused = fused_for_inference(net)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    with torch.inference_mode():
+        (logits, value), (fused_logits, fused_value) = net(x), fused(x)
+    assert torch.allclose(logits, fused_logits, atol=1e-4)
+    assert torch.allclose(value, fused_value, atol=1e-5)
+    assert not torch.allclose(value, torch.zeros_like(value), atol=1e-3)
+
+
+def test_search_values_are_recorded_and_proven_wins_are_exact():
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=2)
+    assert np.all(np.abs(samples.search_value) <= 1)
+    starts = np.flatnonzero(samples.ply == 0)
+    ends = np.append(starts[1:], len(samples)) - 1
+    decided = [end for end in ends if samples.value[end] != 0]
+    assert decided  # the winner's last position: one child wins at once, so it is proven
+    assert all(samples.search_value[end] == 1.0 for end in decided)
+    assert not np.all(samples.search_value == samples.value)
+
+
+@pytest.mark.parametrize("weight, sign", [(0.0, 1), (1.0, -1)])
+def test_value_target_mixes_outcome_and_search_value(weight, sign):
+    torch.manual_seed(0)
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=1)
+    samples.value[:] = 1.0  # outcomes and search values disagree everywhere
+    samples.search_value[:] = -1.0
+    cfg = TrainingConfig(batch_size=len(samples), steps_per_iteration=60, learning_rate=1e-2,
+                         augment=False, value_target_search_weight=weight)
+    train(net, make_optimizer(net, cfg), TICTACTOE, samples, cfg, 0, np.random.default_rng(0))
+    with torch.inference_mode():
+        _, values = net(torch.from_numpy(samples.planes))
+    assert sign * values.mean().item() > 0.5
+
+
+def test_buffers_without_search_values_still_load(tmp_path):
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=0)
+    generation = np.ones(len(samples), dtype=np.int32)
+    _save_buffer(tmp_path / "new.npz", samples, generation)
+    loaded, loaded_generation = _load_buffer(tmp_path / "new.npz")
+    assert np.array_equal(loaded.search_value, samples.search_value)
+    assert np.array_equal(loaded_generation, generation)
+    np.savez(tmp_path / "old.npz", planes=samples.planes, legal=samples.legal,
+             policy=samples.policy, value=samples.value, ply=samples.ply,
+             generation=generation)  # the layout before search values were kept
+    old, _ = _load_buffer(tmp_path / "old.npz")
+    assert np.array_equal(old.search_value, samples.value)
 
 
 def test_training_fits_a_fixed_small_batch():
@@ -284,3 +349,21 @@ def test_run_can_start_from_a_checkpoint(tmp_path):
     for key, value in start.state_dict().items():
         assert torch.equal(gen0.state_dict()[key], value)
     assert from_toml((run / "config.toml").read_text(), "tictactoe").network == start.config
+
+
+def test_run_evaluates_against_a_fixed_opponent(tmp_path):
+    config = tmp_path / "eval.toml"
+    config.write_text(to_toml(replace(
+        TINY, evaluation=EvaluationConfig(opponent="random", games=4, simulations=8, every=1))))
+    run = tmp_path / "run"
+    result = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--config",
+                      str(config), "--iterations", "1", "--quiet")
+    assert result.returncode == 0, result.stderr
+    record = json.loads((run / "metrics.jsonl").read_text())["evaluation"]
+    assert record["opponent"] == "random" and record["games"] == 4
+    assert record["wins"] + record["draws"] + record["losses"] == 4
+    config.write_text(to_toml(replace(TINY, evaluation=EvaluationConfig(opponent="mcts:0"))))
+    bad = zeroplay("selfplay", "--game", "tictactoe", "--run", str(tmp_path / "other"),
+                   "--config", str(config), "--quiet")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "mcts:0" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

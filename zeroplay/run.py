@@ -23,7 +23,7 @@ import torch
 from tqdm import tqdm
 
 from games import Game, get_game
-from zeroplay.agents import SearchAgent
+from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.config import SearchConfig
@@ -44,15 +44,17 @@ def _write_text(path: Path, text: str) -> None:
 
 def _save_buffer(path: Path, buffer: Samples, generation: np.ndarray) -> None:
     def write(handle):
-        np.savez(handle, planes=buffer.planes, legal=buffer.legal, policy=buffer.policy,
-                 value=buffer.value, ply=buffer.ply, generation=generation)
+        np.savez(handle, generation=generation,
+                 **{name: getattr(buffer, name) for name in Samples.FIELDS})
     atomic_write_bytes(path, write)
 
 
 def _load_buffer(path: Path) -> tuple[Samples, np.ndarray]:
     with np.load(path) as data:
+        # Buffers written before search values were recorded: the outcome stands in.
+        search_value = data["search_value"] if "search_value" in data else data["value"]
         samples = Samples(data["planes"], data["legal"], data["policy"], data["value"],
-                          data["ply"])
+                          data["ply"], search_value)
         return samples, data["generation"]
 
 
@@ -73,6 +75,9 @@ class Run:
         self.metrics: list[dict] = []
         self.buffer: Samples | None = None
         self.buffer_generation = np.zeros(0, dtype=np.int32)
+        # Built now so that a bad opponent spec fails before any training.
+        opponent = config.evaluation.opponent
+        self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
@@ -171,8 +176,7 @@ class Run:
             self.buffer = Samples.concat([self.buffer, samples])
             self.buffer_generation = np.concatenate([self.buffer_generation, generation_tags])
         keep = self.buffer_generation > iteration - cfg.training.window_generations
-        self.buffer = Samples(*(getattr(self.buffer, f)[keep] for f in
-                                ("planes", "legal", "policy", "value", "ply")))
+        self.buffer = self.buffer.select(keep)
         self.buffer_generation = self.buffer_generation[keep]
 
         # 3. training continues from the latest network
@@ -199,6 +203,15 @@ class Run:
                 gate.games, opening_plies=gate.opening_moves, seed=seed,
                 on_game_end=lambda: bar.update(1),
             )
+        evaluation = None
+        ev = cfg.evaluation
+        if self.reference is not None and ev.games > 0 and iteration % ev.every == 0:
+            with self._bar(ev.games, f"iter {iteration} vs {ev.opponent}") as bar:
+                evaluation = play_match(
+                    self.game, gating_agent(self.game, latest, ev.simulations, cfg.seed),
+                    self.reference, ev.games, opening_plies=gate.opening_moves,
+                    seed=cfg.seed, on_game_end=lambda: bar.update(1),
+                )  # the same openings every time: comparable across generations
         arena_seconds = time.perf_counter() - arena_start
         promoted = gate.always_promote or result.score >= gate.threshold
         best_generation = self.state["best_generation"]
@@ -233,6 +246,9 @@ class Run:
                          "games_per_second": play_stats.games_per_second,
                          "positions_per_second": play_stats.positions_per_second},
             "arena": result.as_dict(),
+            "evaluation": evaluation and {"opponent": ev.opponent,
+                                          "simulations": ev.simulations,
+                                          **evaluation.as_dict()},
             "elo": elo[str(iteration)],
             "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
                         "arena": arena_seconds, "total": time.perf_counter() - started},
@@ -250,7 +266,10 @@ class Run:
             f"  entropy {train_stats.policy_entropy:.2f}"
             f"  arena {result.wins}-{result.draws}-{result.losses} ({result.score:.2f})"
             f"  {'promoted' if promoted else 'kept best'} gen {best_generation}"
-            f"  elo {elo[str(iteration)]:+.0f}  {record['seconds']['total']:.0f}s"
+            f"  elo {elo[str(iteration)]:+.0f}"
+            + (f"  vs {ev.opponent} {evaluation.wins}-{evaluation.draws}-{evaluation.losses}"
+               f" ({evaluation.score:.2f})" if evaluation else "")
+            + f"  {record['seconds']['total']:.0f}s"
         )
         return record
 

@@ -35,6 +35,10 @@ class TrainingConfig:
     min_learning_rate: float = 1e-4
     weight_decay: float = 1e-4
     window_generations: int = 8  # replay buffer: samples of the last N iterations
+    # Value target = (1 - w) * final outcome + w * root search value. The outcome is exact
+    # but noisy (one game; exploration moves late in it); the search value is less noisy
+    # and exact where the solver proved the root.
+    value_target_search_weight: float = 0.0
     augment: bool = True  # a random board symmetry for every sample
 
 
@@ -48,6 +52,17 @@ class GatingConfig:
 
 
 @dataclass(frozen=True)
+class EvaluationConfig:
+    """A match against a fixed opponent every few iterations: strength over generations on
+    one scale (the gating Elo is chained, and inflates)."""
+
+    opponent: str = ""  # an agent spec, e.g. "mcts:1000"; empty: no evaluation
+    games: int = 20
+    simulations: int = 200  # of the network under test
+    every: int = 5  # iterations
+
+
+@dataclass(frozen=True)
 class RunConfig:
     game: str
     iterations: int = 20
@@ -56,6 +71,7 @@ class RunConfig:
     selfplay: SelfPlayConfig = field(default_factory=SelfPlayConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
     gating: GatingConfig = field(default_factory=GatingConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
 
 def default_config(game: str) -> RunConfig:
@@ -76,15 +92,18 @@ def default_config(game: str) -> RunConfig:
         game=game,
         iterations=100,
         network=DEFAULT_NETWORKS[game],
-        selfplay=SelfPlayConfig(games_per_iteration=128, simulations=80, temperature_moves=10),
-        training=TrainingConfig(batch_size=256, steps_per_iteration=120,
-                                learning_rate_decay=0.98, window_generations=6),
+        selfplay=SelfPlayConfig(games_per_iteration=128, simulations=160, temperature_moves=10),
+        training=TrainingConfig(batch_size=256, steps_per_iteration=120, learning_rate=1e-3,
+                                learning_rate_decay=0.97, window_generations=8,
+                                value_target_search_weight=0.5),
         gating=GatingConfig(games=30, simulations=80, threshold=0.55, opening_moves=2),
+        evaluation=EvaluationConfig(opponent="mcts:1000", games=20, simulations=200, every=5),
     )
 
 
 SECTIONS = {"network": NetworkConfig, "selfplay": SelfPlayConfig,
-            "training": TrainingConfig, "gating": GatingConfig}
+            "training": TrainingConfig, "gating": GatingConfig,
+            "evaluation": EvaluationConfig}
 
 
 class ConfigError(UserError):

@@ -16,21 +16,28 @@ from zeroplay.searcher import Searcher
 
 @dataclass
 class Samples:
-    """Training targets: input planes, legal masks, visit distributions, outcomes, plies."""
+    """Training targets: input planes, legal masks, visit distributions, outcomes, plies,
+    and the root search's value (training can mix it into the value target)."""
 
     planes: np.ndarray  # (n, planes, rows, cols) float32
     legal: np.ndarray  # (n, actions) bool
     policy: np.ndarray  # (n, actions) float32
     value: np.ndarray  # (n,) float32: final result from that position's side to move
     ply: np.ndarray  # (n,) int16
+    search_value: np.ndarray  # (n,) float32: root value (the proven one where solved)
+
+    FIELDS = ("planes", "legal", "policy", "value", "ply", "search_value")
 
     def __len__(self) -> int:
         return len(self.value)
 
+    def select(self, rows: np.ndarray) -> Samples:
+        return Samples(*(getattr(self, f)[rows] for f in Samples.FIELDS))
+
     @staticmethod
     def concat(parts: list[Samples]) -> Samples:
-        return Samples(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                         ("planes", "legal", "policy", "value", "ply")))
+        return Samples(*(np.concatenate([getattr(p, f) for p in parts])
+                         for f in Samples.FIELDS))
 
 
 @dataclass
@@ -79,7 +86,7 @@ def play_games(
         searcher.set_root(slot, states[slot])
     may_resign = rng.random(num_games) >= cfg.no_resign_fraction
     would_resign_player = [0] * num_games
-    history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int]]] = [
+    history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float]]] = [
         [] for _ in range(num_games)
     ]
     winners = [None] * num_games
@@ -93,9 +100,10 @@ def play_games(
             visits = searcher.visit_counts(slot).astype(np.float32)
             player = game.to_move(state)
             ply = int(state[2])
+            solved = searcher.root_solved(slot)
+            value = searcher.value(slot) if solved is None else float(solved)
             history[slot].append((game.encode(state), game.legal_mask(state),
-                                  visits / visits.sum(), player, ply))
-            value = searcher.value(slot)
+                                  visits / visits.sum(), player, ply, value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[slot]:
                     winners[slot] = 3 - player
@@ -121,12 +129,13 @@ def play_games(
         live = still
     parts = []
     for slot in range(num_games):
-        planes, legal, policy, players, plies = zip(*history[slot], strict=True)
+        planes, legal, policy, players, plies, values = zip(*history[slot], strict=True)
         winner = winners[slot]
         outcome = [0.0 if winner == 0 else (1.0 if p == winner else -1.0) for p in players]
         parts.append(Samples(np.stack(planes), np.stack(legal), np.stack(policy),
                              np.array(outcome, dtype=np.float32),
-                             np.array(plies, dtype=np.int16)))
+                             np.array(plies, dtype=np.int16),
+                             np.array(values, dtype=np.float32)))
     samples = Samples.concat(parts)
     false_resignations = sum(
         1 for slot in range(num_games)

@@ -75,7 +75,9 @@ def train(
         x = torch.from_numpy(planes).to(device)
         mask = torch.from_numpy(legal).to(device)
         target_policy = torch.from_numpy(policy).to(device)
-        target_value = torch.from_numpy(buffer.value[rows]).to(device)
+        weight = cfg.value_target_search_weight
+        target_value = (1.0 - weight) * buffer.value[rows] + weight * buffer.search_value[rows]
+        target_value = torch.from_numpy(target_value.astype(np.float32)).to(device)
         logits, value = net(x)
         log_p = masked_log_softmax(logits, mask)
         policy_loss = -(target_policy * log_p).sum(dim=1).mean()
