@@ -367,3 +367,58 @@ def test_run_evaluates_against_a_fixed_opponent(tmp_path):
                    "--config", str(config), "--quiet")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "mcts:0" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_mean_playouts_are_exact_where_one_move_is_left():
+    from zeroplay.perfect import Solver
+    from zeroplay.rollout import mean_playouts
+
+    solver = Solver(TICTACTOE)
+    rng = np.random.default_rng(0)
+    states = []
+    while len(states) < 30:  # random positions with exactly one empty cell left
+        state = TICTACTOE.initial_state()
+        while not TICTACTOE.is_terminal(state) and len(TICTACTOE.legal_actions(state)) > 1:
+            state = TICTACTOE.apply(state, int(rng.choice(TICTACTOE.legal_actions(state))))
+        if not TICTACTOE.is_terminal(state):
+            states.append(state)
+    values = mean_playouts(TICTACTOE.game_id, TICTACTOE.num_actions, np.stack(states),
+                           np.array([1], dtype=np.uint64), 3)
+    assert values.tolist() == [float(solver.value(s)) for s in states]
+    assert set(values.tolist()) == {0.0, 1.0}  # the last move wins or draws, never loses
+
+
+def test_mixed_evaluator_blends_network_and_playouts():
+    from zeroplay.evaluators import MixedEvaluator
+
+    torch.manual_seed(0)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    states = [CONNECT4.play_sequence(m)[0] for m in ("4", "4453", "112233", "7766554")]
+    batch = (np.stack([CONNECT4.encode(s) for s in states]),
+             np.stack([CONNECT4.legal_mask(s) for s in states]), np.stack(states))
+    network = NetworkEvaluator(net)
+    priors, values = network.evaluate(CONNECT4, *batch)
+    _, rollouts = MixedEvaluator(network, 1.0, rollouts=16, seed=5).evaluate(CONNECT4, *batch)
+    mixed_priors, mixed = MixedEvaluator(network, 0.25, rollouts=16, seed=5).evaluate(
+        CONNECT4, *batch)
+    assert np.array_equal(mixed_priors, priors)  # priors stay the network's
+    assert np.allclose(mixed, 0.75 * values + 0.25 * rollouts, atol=1e-6)
+    assert not np.allclose(rollouts, values, atol=1e-2)
+
+
+def test_rollout_weight_reaches_checkpoint_agents(tmp_path):
+    from zeroplay.agents import make_agent
+    from zeroplay.evaluators import MixedEvaluator
+
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    path = tmp_path / "c4.pt"
+    save_checkpoint(path, net, 1, 1)
+    default = make_agent(str(path), CONNECT4, simulations=8)
+    assert isinstance(default.evaluator, MixedEvaluator)
+    assert default.evaluator.rollout_weight == 0.5
+    alone = make_agent(str(path), CONNECT4, simulations=8, rollout_weight=0.0)
+    assert isinstance(alone.evaluator, NetworkEvaluator)
+    bad = zeroplay("analyze", "--game", "connect4", "--agent", str(path),
+                   "--rollout-weight", "1.5", input="4\n")
+    assert bad.returncode == 2 and "expected a number from 0 to 1" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) <= 2 and "Traceback" not in bad.stderr

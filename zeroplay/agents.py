@@ -177,18 +177,29 @@ class PolicyAgent(Agent):
         return Analysis(best=int(np.argmax(policy)), policy=policy, value=value)
 
 
-# Simulations a move for checkpoint agents without --sims. Connect Four: the shipped network
-# scored 0.765 against mcts:1000 at 200 and 0.835 at 800 (100 games each); a move still
-# takes well under a second.
+# Simulations a move for checkpoint agents without --sims. Connect Four: the first shipped
+# network scored 0.765 against mcts:1000 at 200, 0.835 at 800 and 0.84 at 1600 (100 games
+# each); 800 keeps a move well under a second.
 DEFAULT_NETWORK_SIMULATIONS = {"tictactoe": 200, "connect4": 800}
+# Share of the leaf value taken from random playouts (MixedEvaluator) without
+# --rollout-weight. Connect Four, the shipped network at 800 simulations against mcts:1000
+# (100 games each, seeds 0, 1, 2): alone 0.845, 0.835; weight 0.5 with 4 playouts 0.91,
+# 0.885, 0.90. In a first trial (seeds 0, 1) weight 0.7 did worse than 0.5 (0.905 and 0.86
+# against 0.92 and 0.91), as did c_puct 2.5 (0.88, 0.895); 8 playouts or 1600 simulations
+# did no better.
+DEFAULT_ROLLOUT_WEIGHT = {"tictactoe": 0.0, "connect4": 0.5}
+ROLLOUTS_PER_LEAF = 4
 NETWORK_MIN_BATCH = 8
 
 
 def network_agent(path: str, game: Game, seed: int | None = None,
-                  simulations: int | None = None) -> Agent:
-    """A checkpoint as an agent: PUCT search guided by the network, or the raw policy."""
+                  simulations: int | None = None,
+                  rollout_weight: float | None = None) -> Agent:
+    """A checkpoint as an agent: PUCT search guided by the network (its leaf values mixed
+    with random playouts by ``rollout_weight``), or the raw policy (``simulations == 0``)."""
     from zeroplay.checkpoint import CheckpointError, load_checkpoint
     from zeroplay.config import SearchConfig
+    from zeroplay.evaluators import MixedEvaluator
     from zeroplay.network import NetworkEvaluator
 
     try:
@@ -200,11 +211,17 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
     sims = simulations or DEFAULT_NETWORK_SIMULATIONS.get(game.name, 200)
+    weight = DEFAULT_ROLLOUT_WEIGHT.get(game.name, 0.0) if rollout_weight is None \
+        else rollout_weight
+    if weight > 0:
+        evaluator = MixedEvaluator(evaluator, weight, ROLLOUTS_PER_LEAF, seed or 0)
+        name += f" ({sims} sims, rollout weight {weight:g})"
+    else:
+        name += f" ({sims} sims)"
     # At least 8 leaves per network call (virtual loss within a tree when few games are
     # searched) keep a single game from paying one forward pass per simulation.
     config = SearchConfig(simulations=sims, min_batch_leaves=NETWORK_MIN_BATCH)
-    return SearchAgent(game, evaluator, config, seed,
-                       name=f"{name} ({sims} sims)")
+    return SearchAgent(game, evaluator, config, seed, name=name)
 
 
 def default_agent_spec(game: Game) -> str:
@@ -214,17 +231,21 @@ def default_agent_spec(game: Game) -> str:
 
 
 def make_agent(
-    spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None
+    spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None,
+    rollout_weight: float | None = None,
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
     ``simulations`` (``--sims``) is the simulation count of checkpoint agents (0: the raw
-    network) and of a bare ``mcts``; ``mcts:N`` keeps its N. ``None`` is the default agent for
-    the game (the shipped checkpoint).
+    network) and of a bare ``mcts``; ``mcts:N`` keeps its N. ``rollout_weight``
+    (``--rollout-weight``) is checkpoint agents' share of playouts in leaf values (None: the
+    game's default). ``None`` is the default agent for the game (the shipped checkpoint).
     """
     spec = (spec or default_agent_spec(game)).strip()
+    if rollout_weight is not None and not 0.0 <= rollout_weight <= 1.0:
+        raise AgentSpecError(f"--rollout-weight {rollout_weight:g}: expected 0 to 1")
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
-        return network_agent(spec, game, seed, simulations)
+        return network_agent(spec, game, seed, simulations, rollout_weight)
     if simulations == 0:
         raise AgentSpecError("--sims 0 (the raw network) needs a checkpoint agent")
     if spec == "random":

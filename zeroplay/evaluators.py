@@ -54,3 +54,39 @@ class RolloutEvaluator:
             dtype=np.float32,
         )
         return priors, values
+
+
+class MixedEvaluator:
+    """A network's priors; value = (1 - w) x the network's value + w x the mean of a few
+    random playouts from the leaf (AlphaGo's mixed leaf evaluation).
+
+    Playouts see short tactics the network can misjudge, and cost little next to a forward
+    pass: 4 Connect Four playouts took 2.4 microseconds a leaf here, the network's
+    evaluation 126 microseconds a leaf at batch 128.
+    """
+
+    compiled_kind = None
+    needs_planes = True
+
+    def __init__(self, network, rollout_weight: float, rollouts: int = 4, seed: int = 0):
+        self.network = network
+        self.rollout_weight = float(rollout_weight)
+        self.rollouts = int(rollouts)
+        self.rng = np.array([np.uint64(seed) ^ np.uint64(0x5EED)], dtype=np.uint64)
+
+    @property
+    def seconds(self) -> float:
+        return self.network.seconds
+
+    def evaluate(self, game, planes, legal, states):
+        from zeroplay.rollout import mean_playouts
+
+        priors, values = self.network.evaluate(game, planes, legal, states)
+        rollout = mean_playouts(game.game_id, game.num_actions, np.ascontiguousarray(states),
+                                self.rng, self.rollouts)
+        w = self.rollout_weight
+        return priors, ((1.0 - w) * values + w * rollout).astype(np.float32)
+
+    def policy_value(self, game: Game, state: np.ndarray) -> tuple[np.ndarray, float]:
+        """The raw network's policy and value (no playouts): what ``analyze`` reports."""
+        return self.network.policy_value(game, state)

@@ -50,6 +50,21 @@ def playout_with(game_id, state, rng, slot, work, legal) -> float:
 
 
 @njit(cache=True)
+def mean_playouts(game_id, num_actions, states, rng, count):
+    """The mean result of ``count`` random playouts from each of ``states`` (side to move's
+    view), as float32: the rollout half of the mixed leaf evaluation."""
+    out = np.zeros(states.shape[0], dtype=np.float32)
+    work = np.empty(states.shape[1], dtype=np.int64)
+    legal = np.zeros(num_actions, dtype=np.bool_)
+    for i in range(states.shape[0]):
+        total = 0.0
+        for _ in range(count):
+            total += playout_with(game_id, states[i], rng, 0, work, legal)
+        out[i] = total / count
+    return out
+
+
+@njit(cache=True)
 def playout_many(game_id, num_actions, count, seed_state):
     """``count`` random games from the empty board; returns (moves played, results sum).
 

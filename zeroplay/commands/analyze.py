@@ -57,6 +57,7 @@ def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
+    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims,
+                       rollout_weight=args.rollout_weight)
     serve(game, agent, sys.stdin, sys.stdout)
     return 0

@@ -17,8 +17,10 @@ DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims)
-    agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims)
+    agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims,
+                         rollout_weight=args.rollout_weight)
+    agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims,
+                         rollout_weight=args.rollout_weight)
     name_a, name_b = agent_a.name, agent_b.name
     plies = args.opening_moves
     if plies is None:

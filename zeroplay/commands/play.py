@@ -151,7 +151,8 @@ class HumanGame:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims)
+    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims,
+                       rollout_weight=args.rollout_weight)
     human = 1 if args.human_first else 2
     print(f"{game.name}: you are player {human} ({'X' if human == 1 else 'O'}), "
           f"the engine is {agent.name}. Type help for commands.", flush=True)
