@@ -1,9 +1,14 @@
 """How strong a Connect Four agent is: matches, and the mistake rate on Pons' test sets.
 
-    python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N]
+    python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N] [--seed S]
+        [--rollout-weight W]
         [--pons DIR] [--positions 200] [--opponents mcts:1000,random]
 
-Matches: 100 games against each opponent (colours alternate, 2-move random openings).
+Matches: 100 games against each opponent (colours alternate, 2-move random openings). The 50
+colour-swapped pairs cover nearly all 49 two-move openings (49 with seed 0, 48 with seeds 1
+and 7), so a different ``--seed`` mainly re-draws the agents' random streams (rollouts,
+tie-breaks): it replays the match with fresh randomness, e.g. to re-check an agent picked
+by its score on seed 0. ``--rollout-weight`` as in the CLI (default: the game's, 0.5).
 Mistake rate (the metric AlphaZero.jl reports): on positions of Pascal Pons' test sets, the
 share where the agent's move is not among the moves that keep the best game-theoretic
 outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
@@ -48,19 +53,25 @@ def main() -> None:
     parser.add_argument("agent")
     parser.add_argument("--games", type=int, default=100)
     parser.add_argument("--sims", type=int, default=None)
+    parser.add_argument("--rollout-weight", type=float, default=None)
+    parser.add_argument("--seed", type=int, default=0, help="openings and agents' seeds")
     parser.add_argument("--opponents", default="mcts:1000,random")
     parser.add_argument("--pons", type=Path, default=None, help="the connect4-pons folder")
     parser.add_argument("--positions", type=int, default=200, help="per test set")
     args = parser.parse_args()
-    report: dict = {"agent": args.agent, "sims": args.sims, "matches": {}, "mistakes": {}}
+    report: dict = {"agent": args.agent, "sims": args.sims, "seed": args.seed,
+                    "rollout_weight": args.rollout_weight, "matches": {}, "mistakes": {}}
     for opponent in filter(None, args.opponents.split(",")):
-        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims)
-        result = play_match(CONNECT4, agent, make_agent(opponent, CONNECT4, seed=1),
-                            args.games, opening_plies=2, seed=0)
+        agent = make_agent(args.agent, CONNECT4, seed=args.seed, simulations=args.sims,
+                           rollout_weight=args.rollout_weight)
+        result = play_match(CONNECT4, agent,
+                            make_agent(opponent, CONNECT4, seed=args.seed + 1),
+                            args.games, opening_plies=2, seed=args.seed)
         report["matches"][opponent] = result.as_dict()
         print(json.dumps({opponent: result.as_dict()}), flush=True)
     if args.pons:
-        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims)
+        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims,
+                           rollout_weight=args.rollout_weight)
         for name in SETS:
             labels = args.pons / "labels" / f"{name}.tsv"
             if labels.exists():
