@@ -243,7 +243,8 @@ def make_agent(
     """
     spec = (spec or default_agent_spec(game)).strip()
     if rollout_weight is not None and not 0.0 <= rollout_weight <= 1.0:
-        raise AgentSpecError(f"--rollout-weight {rollout_weight:g}: expected 0 to 1")
+        raise AgentSpecError(
+            f"--rollout-weight {rollout_weight:g}: expected a number from 0 to 1")
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
         return network_agent(spec, game, seed, simulations, rollout_weight)
     if simulations == 0:

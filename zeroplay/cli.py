@@ -152,20 +152,10 @@ def _add_sims(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sims", type=_non_negative, default=None,
                         help="simulations a move for checkpoint agents (0 = the raw policy) "
                         "and a bare 'mcts'; mcts:N keeps its N")
-    parser.add_argument("--rollout-weight", type=_unit_interval, default=None, metavar="W",
+    parser.add_argument("--rollout-weight", type=float, default=None, metavar="W",
                         help="checkpoint agents: leaf value = (1-W) x network value + W x "
                         "mean of 4 random playouts (default 0.5 for connect4, 0 for "
                         "tictactoe; 0 = the network alone)")
-
-
-def _unit_interval(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}")
-    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:
