@@ -46,13 +46,11 @@ class RolloutEvaluator:
         self.rng = np.array([seed], dtype=np.uint64)
 
     def evaluate(self, game, planes, legal, states):
-        from zeroplay.rollout import playout
+        from zeroplay.rollout import mean_playouts
 
         priors = (legal / legal.sum(axis=1, keepdims=True)).astype(np.float32)
-        values = np.array(
-            [playout(game.game_id, game.num_actions, s, self.rng, 0) for s in states],
-            dtype=np.float32,
-        )
+        values = mean_playouts(game.game_id, game.num_actions, np.ascontiguousarray(states),
+                               self.rng, 1)
         return priors, values
 
 
