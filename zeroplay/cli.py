@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from zeroplay import __version__
 from zeroplay.errors import UserError
-from zeroplay.names import AGENT_HELP, GAME_NAMES
+from zeroplay.names import AGENT_HELP, GAME_NAMES, PRECISIONS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -133,6 +133,10 @@ def _add_selfplay(commands) -> None:
                           help="stop when the run has this many iterations (default: config)")
     selfplay.add_argument("--device", default=None, help="torch device (default: cuda if "
                           "available, else cpu)")
+    selfplay.add_argument("--precision", choices=PRECISIONS, default="auto",
+                          help="the network's number format: auto (default) is bfloat16 on "
+                          "a CPU with AMX or a CUDA GPU with bfloat16, where it is several "
+                          "times faster, and float32 elsewhere")
     selfplay.add_argument("--quiet", action="store_true", help="no progress bars or lines")
 
 

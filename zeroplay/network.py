@@ -12,6 +12,7 @@ from torch.nn import functional
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from games import Game
+from zeroplay.names import PRECISIONS
 
 
 @dataclass(frozen=True)
@@ -107,19 +108,49 @@ def pick_device(name: str | None = None) -> torch.device:
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
+def _cpu_has_amx() -> bool:
+    # A private torch helper; without it (another torch) assume no AMX and stay in float32.
+    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)
+    return bool(probe and probe())
+
+
+def compute_dtype(device: torch.device, precision: str = "auto") -> torch.dtype:
+    """The dtype the network runs in. ``auto`` picks bfloat16 where the hardware does it
+    fast (a CPU with AMX tiles, a CUDA GPU with bfloat16) and float32 elsewhere: on a
+    CPU without AMX, bfloat16 convolutions are emulated and slower than float32."""
+    if precision not in PRECISIONS:
+        from zeroplay.errors import UserError
+
+        raise UserError(f"precision {precision!r}: expected one of {', '.join(PRECISIONS)}")
+    if precision != "auto":
+        return getattr(torch, precision)
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
+    if device.type == "cpu" and _cpu_has_amx():
+        return torch.bfloat16
+    return torch.float32
+
+
 class NetworkEvaluator:
     """Priors and values from the network, one forward pass per batch of leaves.
 
     It evaluates a BatchNorm-folded snapshot of ``net`` taken at construction (about 10%
-    more evaluations a second here), so later training of ``net`` does not reach it.
+    more evaluations a second here), so later training of ``net`` does not reach it. The
+    snapshot runs in ``compute_dtype(device, precision)``; in bfloat16 it also uses the
+    channels-last layout, which oneDNN's AMX kernels prefer (``zeroplay bench`` compares).
     """
 
     compiled_kind = None
     needs_planes = True
 
-    def __init__(self, net: PolicyValueNet, device: torch.device | None = None):
+    def __init__(self, net: PolicyValueNet, device: torch.device | None = None,
+                 precision: str = "auto"):
         self.device = device or next(net.parameters()).device
-        self.net = fused_for_inference(net.to(self.device))
+        self.dtype = compute_dtype(self.device, precision)
+        self.memory_format = (torch.channels_last if self.dtype == torch.bfloat16
+                              else torch.contiguous_format)
+        self.net = fused_for_inference(net.to(self.device)).to(
+            dtype=self.dtype, memory_format=self.memory_format)
         self.seconds = 0.0  # time spent here, for the self-play breakdown
         self.positions = 0
 
@@ -128,10 +159,11 @@ class NetworkEvaluator:
 
         start = time.perf_counter()
         with torch.inference_mode():
-            x = torch.from_numpy(planes).to(self.device)
+            x = torch.from_numpy(planes).to(self.device, self.dtype).contiguous(
+                memory_format=self.memory_format)
             mask = torch.from_numpy(legal).to(self.device)
             logits, values = self.net(x)
-            priors = masked_log_softmax(logits, mask).exp()
+            priors = masked_log_softmax(logits.float(), mask).exp()
             result = (priors.float().cpu().numpy(), values.float().cpu().numpy())
         self.seconds += time.perf_counter() - start
         self.positions += len(planes)

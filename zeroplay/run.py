@@ -28,7 +28,7 @@ from zeroplay.arena import play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
-from zeroplay.network import NetworkEvaluator, PolicyValueNet
+from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.runconfig import RunConfig, from_toml, to_toml
 from zeroplay.selfplay import Samples, play_games
 from zeroplay.training import make_optimizer, train
@@ -58,17 +58,22 @@ def _load_buffer(path: Path) -> tuple[Samples, np.ndarray]:
         return samples, data["generation"]
 
 
-def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int) -> SearchAgent:
+def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int,
+                 precision: str = "auto") -> SearchAgent:
     config = SearchConfig(simulations=simulations)
-    return SearchAgent(game, NetworkEvaluator(net), config, seed, name="network")
+    return SearchAgent(game, NetworkEvaluator(net, precision=precision), config, seed,
+                       name="network")
 
 
 class Run:
-    def __init__(self, folder: Path, config: RunConfig, device: torch.device, quiet: bool):
+    def __init__(self, folder: Path, config: RunConfig, device: torch.device, quiet: bool,
+                 precision: str = "auto"):
         self.folder = Path(folder)
         self.config = config
         self.game = get_game(config.game)
         self.device = device
+        self.precision = precision  # for the network's inference and training passes
+        self.dtype = compute_dtype(device, precision)
         self.quiet = quiet
         self.state = {"iteration": 0, "best_generation": 0, "training_step": 0,
                       "elo": {"0": 0.0}}
@@ -82,7 +87,7 @@ class Run:
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
-             quiet: bool = False, init: Path | None = None) -> Run:
+             quiet: bool = False, init: Path | None = None, precision: str = "auto") -> Run:
         """Resume the run in ``folder``, or start one there (from the weights of the
         checkpoint ``init`` when given, whose architecture then replaces the configured)."""
         folder = Path(folder)
@@ -91,7 +96,7 @@ class Run:
         config_path = folder / "config.toml"
         if config_path.exists():
             stored = from_toml(config_path.read_text(), game)
-            run = cls(folder, stored, device, quiet)
+            run = cls(folder, stored, device, quiet, precision)
             run._resume()
             return run
         if folder.exists() and any(folder.iterdir()):
@@ -101,7 +106,7 @@ class Run:
             start_net, _ = load_checkpoint(init, get_game(game))
             config = replace(config, network=start_net.config)
         folder.mkdir(parents=True, exist_ok=True)
-        run = cls(folder, config, device, quiet)
+        run = cls(folder, config, device, quiet, precision)
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
             run._publish_best(0)
@@ -163,7 +168,7 @@ class Run:
         started = time.perf_counter()
 
         # 1. self-play with the best network
-        evaluator = NetworkEvaluator(best, self.device)
+        evaluator = NetworkEvaluator(best, self.device, self.precision)
         with self._bar(cfg.selfplay.games_per_iteration, f"iter {iteration} self-play") as bar:
             samples, play_stats = play_games(self.game, evaluator, cfg.selfplay, seed,
                                              on_game_end=lambda: bar.update(1))
@@ -188,7 +193,8 @@ class Run:
         train_start = time.perf_counter()
         with self._bar(cfg.training.steps_per_iteration, f"iter {iteration} training") as bar:
             train_stats = train(latest, optimizer, self.game, self.buffer, cfg.training,
-                                iteration, rng, on_step=lambda: bar.update(1))
+                                iteration, rng, on_step=lambda: bar.update(1),
+                                dtype=self.dtype)
         train_seconds = time.perf_counter() - train_start
         step = self.state["training_step"] + train_stats.steps
 
@@ -198,8 +204,8 @@ class Run:
         with self._bar(gate.games, f"iter {iteration} arena") as bar:
             result = play_match(
                 self.game,
-                gating_agent(self.game, latest, gate.simulations, seed),
-                gating_agent(self.game, best, gate.simulations, seed + 1),
+                gating_agent(self.game, latest, gate.simulations, seed, self.precision),
+                gating_agent(self.game, best, gate.simulations, seed + 1, self.precision),
                 gate.games, opening_plies=gate.opening_moves, seed=seed,
                 on_game_end=lambda: bar.update(1),
             )
@@ -208,7 +214,8 @@ class Run:
         if self.reference is not None and ev.games > 0 and iteration % ev.every == 0:
             with self._bar(ev.games, f"iter {iteration} vs {ev.opponent}") as bar:
                 evaluation = play_match(
-                    self.game, gating_agent(self.game, latest, ev.simulations, cfg.seed),
+                    self.game,
+                    gating_agent(self.game, latest, ev.simulations, cfg.seed, self.precision),
                     self.reference, ev.games, opening_plies=gate.opening_moves,
                     seed=cfg.seed, on_game_end=lambda: bar.update(1),
                 )  # the same openings every time: comparable across generations

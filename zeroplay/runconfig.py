@@ -90,11 +90,13 @@ def default_config(game: str) -> RunConfig:
         )  # fmt: skip
     return RunConfig(
         game=game,
-        iterations=100,
+        # 200 iterations: about 100 minutes here in bfloat16; the learning rate reaches its
+        # floor (1e-4) at about the last one.
+        iterations=200,
         network=DEFAULT_NETWORKS[game],
         selfplay=SelfPlayConfig(games_per_iteration=128, simulations=160, temperature_moves=10),
-        training=TrainingConfig(batch_size=256, steps_per_iteration=120, learning_rate=1e-3,
-                                learning_rate_decay=0.97, window_generations=8,
+        training=TrainingConfig(batch_size=256, steps_per_iteration=120, learning_rate=2e-3,
+                                learning_rate_decay=0.985, window_generations=8,
                                 value_target_search_weight=0.5),
         gating=GatingConfig(games=30, simulations=80, threshold=0.55, opening_moves=2),
         evaluation=EvaluationConfig(opponent="mcts:1000", games=20, simulations=200, every=5),

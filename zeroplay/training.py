@@ -57,8 +57,15 @@ def train(
     iteration: int,
     rng: np.random.Generator,
     on_step=None,
+    dtype: torch.dtype = torch.float32,
 ) -> TrainStats:
+    """``cfg.steps_per_iteration`` optimiser steps on batches drawn from ``buffer``. With
+    ``dtype`` bfloat16 the forward pass runs under autocast (weights and optimiser stay in
+    float32; the losses are taken in float32) in the channels-last layout."""
     device = next(net.parameters()).device
+    low_precision = dtype == torch.bfloat16
+    memory_format = torch.channels_last if low_precision else torch.contiguous_format
+    net.to(memory_format=memory_format)
     lr = learning_rate(cfg, iteration)
     for group in optimizer.param_groups:
         group["lr"] = lr
@@ -72,13 +79,15 @@ def train(
         planes, legal, policy = buffer.planes[rows], buffer.legal[rows], buffer.policy[rows]
         if cfg.augment:
             planes, legal, policy = augment(game, planes, legal, policy, rng)
-        x = torch.from_numpy(planes).to(device)
+        x = torch.from_numpy(planes).to(device).contiguous(memory_format=memory_format)
         mask = torch.from_numpy(legal).to(device)
         target_policy = torch.from_numpy(policy).to(device)
         weight = cfg.value_target_search_weight
         target_value = (1.0 - weight) * buffer.value[rows] + weight * buffer.search_value[rows]
         target_value = torch.from_numpy(target_value.astype(np.float32)).to(device)
-        logits, value = net(x)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low_precision):
+            logits, value = net(x)
+        logits, value = logits.float(), value.float()
         log_p = masked_log_softmax(logits, mask)
         policy_loss = -(target_policy * log_p).sum(dim=1).mean()
         value_loss = torch.mean((value - target_value) ** 2)
@@ -98,7 +107,7 @@ def train(
         totals += [policy_loss.item(), value_loss.item(), entropy.item(), target_entropy.item()]
         if on_step:
             on_step()
-    net.eval()
+    net.to(memory_format=torch.contiguous_format).eval()
     steps = cfg.steps_per_iteration
     mean = totals / max(1, steps)
     return TrainStats(policy_loss=mean[0], value_loss=mean[1], policy_entropy=mean[2],

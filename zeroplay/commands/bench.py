@@ -100,7 +100,7 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
     return len(openings) * simulations / _best_of(repeats, work)
 
 
-def selfplay_throughput(quick: bool) -> dict:
+def selfplay_throughput(quick: bool, precision: str = "auto") -> dict:
     """Self-play with the default Connect Four network (untrained weights: the work per
     position is the same): positions a second and where the wall time goes."""
     import torch
@@ -115,7 +115,7 @@ def selfplay_throughput(quick: bool) -> dict:
         selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
     torch.manual_seed(0)
     net = PolicyValueNet(CONNECT4, config.network)
-    evaluator = NetworkEvaluator(net, torch.device("cpu"))
+    evaluator = NetworkEvaluator(net, torch.device("cpu"), precision)
     warm_up = replace(selfplay, games_per_iteration=2)
     play_games(CONNECT4, evaluator, warm_up, seed=0)
     _, stats = play_games(CONNECT4, evaluator, selfplay, seed=1)
@@ -130,6 +130,7 @@ def selfplay_throughput(quick: bool) -> dict:
         "search_share": stats.search_seconds / stats.seconds,
         "other_share": other / stats.seconds,
         "torch_threads": torch.get_num_threads(),
+        "precision": str(evaluator.dtype).removeprefix("torch."),
     }
 
 
@@ -150,6 +151,11 @@ def run(args: argparse.Namespace) -> int:
         report["ratio"][game.name] = None if theirs is None else ours / theirs
     report["rollout_simulations_per_search"] = simulations
     report["selfplay_connect4"] = selfplay_throughput(quick)
+    # float32 in the same run, as the baseline that the automatic choice is measured against
+    report["selfplay_connect4_float32"] = selfplay_throughput(quick, "float32")
+    report["selfplay_speedup_over_float32"] = (
+        report["selfplay_connect4"]["positions_per_second"]
+        / report["selfplay_connect4_float32"]["positions_per_second"])
     if args.json:
         print(json.dumps(report))
         return 0
@@ -169,7 +175,12 @@ def run(args: argparse.Namespace) -> int:
                       "and stops its search early; zeroplay runs every simulation)")
     sp = report["selfplay_connect4"]
     print(f"self-play, connect4, default network {sp['network']}, {sp['simulations']} sims:")
-    print(f"  {sp['positions_per_second']:.1f} positions/s ({sp['games']} games at once); "
-          f"wall time: inference {sp['inference_share']:.0%}, search "
-          f"{sp['search_share']:.0%}, other {sp['other_share']:.0%}")
+    for key in ("selfplay_connect4", "selfplay_connect4_float32"):
+        sp = report[key]
+        print(f"  {sp['precision']:>8}: {sp['positions_per_second']:.1f} positions/s "
+              f"({sp['games']} games at once); wall time: inference "
+              f"{sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
+              f"other {sp['other_share']:.0%}")
+    print(f"  automatic precision ({report['selfplay_connect4']['precision']}): "
+          f"{report['selfplay_speedup_over_float32']:.2f}x float32")
     return 0

@@ -23,14 +23,16 @@ def run(args: argparse.Namespace) -> int:
     )
     device = pick_device(args.device)
     init = Path(args.init) if args.init else None
-    session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init)
+    session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init,
+                       precision=args.precision)
     if init is not None and session.iteration > 0:
         print(f"note: {folder} already holds a run; --init is ignored", file=sys.stderr)
     target = args.iterations or session.config.iterations
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
         print(f"{verb} {session.config.game} run in {folder} at iteration "
-              f"{session.iteration + 1}, until iteration {target} (device {device})",
+              f"{session.iteration + 1}, until iteration {target} (device {device}, "
+              f"{str(session.dtype).removeprefix('torch.')})",
               flush=True)
     signal.signal(signal.SIGTERM, _terminate)
     try:
