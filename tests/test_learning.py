@@ -17,8 +17,16 @@ import pytest
 import torch
 
 from games import CONNECT4, TICTACTOE
+from zeroplay import network
 from zeroplay.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet, fused_for_inference
+from zeroplay.errors import UserError
+from zeroplay.network import (
+    NetworkConfig,
+    NetworkEvaluator,
+    PolicyValueNet,
+    compute_dtype,
+    fused_for_inference,
+)
 from zeroplay.run import _load_buffer, _save_buffer
 from zeroplay.runconfig import (
     EvaluationConfig,
@@ -91,6 +99,52 @@ def test_folded_batchnorm_gives_the_same_outputs():
     assert not torch.allclose(value, torch.zeros_like(value), atol=1e-3)
 
 
+def test_precision_choice(monkeypatch):
+    cpu = torch.device("cpu")
+    assert compute_dtype(cpu, "float32") == torch.float32
+    assert compute_dtype(cpu, "bfloat16") == torch.bfloat16
+    monkeypatch.setattr(network, "_cpu_has_amx", lambda: False)
+    assert compute_dtype(cpu) == torch.float32  # emulated bfloat16 would be slower
+    monkeypatch.setattr(network, "_cpu_has_amx", lambda: True)
+    assert compute_dtype(cpu) == torch.bfloat16
+    with pytest.raises(UserError, match="expected one of auto, float32, bfloat16"):
+        compute_dtype(cpu, "float16")
+
+
+def test_bfloat16_evaluator_agrees_with_float32():
+    torch.manual_seed(3)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=2, channels=16, value_hidden=16))
+    for module in net.modules():  # weights that give values and priors far from uniform
+        if isinstance(module, torch.nn.Linear):
+            module.weight.data.mul_(4)
+    rng = np.random.default_rng(0)
+    states = [CONNECT4.initial_state()]
+    for _ in range(40):  # the non-terminal positions of a random game
+        legal_moves = np.flatnonzero(CONNECT4.legal_mask(states[-1]))
+        child = CONNECT4.apply(states[-1], rng.choice(legal_moves))
+        if CONNECT4.is_terminal(child):
+            break
+        states.append(child)
+    states = np.stack(states)
+    planes = np.stack([CONNECT4.encode(s) for s in states])
+    legal = np.stack([CONNECT4.legal_mask(s) for s in states])
+    results = {}
+    for precision in ("float32", "bfloat16"):
+        evaluator = NetworkEvaluator(net, precision=precision)
+        assert evaluator.dtype == getattr(torch, precision)
+        results[precision] = evaluator.evaluate(CONNECT4, planes, legal, states)
+    (priors32, values32), (priors16, values16) = results["float32"], results["bfloat16"]
+    assert priors16.dtype == np.float32 and values16.dtype == np.float32
+    assert np.all(priors16[~legal] == 0)
+    assert np.allclose(priors16.sum(axis=1), 1, atol=1e-5)
+    # bfloat16 keeps 8 significant bits: measured here 4e-4 (priors) and 3e-3 (values)
+    assert np.abs(priors16 - priors32).max() < 0.005
+    assert np.abs(values16 - values32).max() < 0.01
+    # ...small beside how much the outputs vary between positions: a real comparison
+    assert np.ptp(values32) > 0.05 and np.ptp(priors32) > 0.05
+    assert not np.array_equal(values16, values32)  # and bfloat16 really ran
+
+
 def test_search_values_are_recorded_and_proven_wins_are_exact():
     net = PolicyValueNet(TICTACTOE, TINY.network)
     samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=2)
@@ -133,7 +187,8 @@ def test_buffers_without_search_values_still_load(tmp_path):
     assert np.array_equal(old.search_value, samples.value)
 
 
-def test_training_fits_a_fixed_small_batch():
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16], ids=str)
+def test_training_fits_a_fixed_small_batch(dtype):
     torch.manual_seed(0)
     net = PolicyValueNet(TICTACTOE, TINY.network)
     samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=1)
@@ -141,9 +196,10 @@ def test_training_fits_a_fixed_small_batch():
                          augment=False)
     optimizer = make_optimizer(net, cfg)
     rng = np.random.default_rng(0)
-    first = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng)
+    first = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng, dtype=dtype)
     for _ in range(150):
-        last = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng)
+        last = train(net, optimizer, TICTACTOE, samples, cfg, 0, rng, dtype=dtype)
+    assert all(p.dtype == torch.float32 for p in net.parameters())  # autocast: fp32 weights
     assert last.value_loss < 0.5 * first.value_loss
     assert last.policy_loss < first.policy_loss - 0.3
 
