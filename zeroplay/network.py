@@ -164,7 +164,7 @@ class NetworkEvaluator:
             mask = torch.from_numpy(legal).to(self.device)
             logits, values = self.net(x)
             priors = masked_log_softmax(logits.float(), mask).exp()
-            result = (priors.float().cpu().numpy(), values.float().cpu().numpy())
+            result = (priors.cpu().numpy(), values.float().cpu().numpy())
         self.seconds += time.perf_counter() - start
         self.positions += len(planes)
         return result
