@@ -182,11 +182,12 @@ class PolicyAgent(Agent):
 # each); 800 keeps a move well under a second.
 DEFAULT_NETWORK_SIMULATIONS = {"tictactoe": 200, "connect4": 800}
 # Share of the leaf value taken from random playouts (MixedEvaluator) without
-# --rollout-weight. Connect Four, the shipped network at 800 simulations against mcts:1000
-# (100 games each, seeds 0, 1, 2): alone 0.845, 0.835; weight 0.5 with 4 playouts 0.91,
-# 0.885, 0.90. In a first trial (seeds 0, 1) weight 0.7 did worse than 0.5 (0.905 and 0.86
-# against 0.92 and 0.91), as did c_puct 2.5 (0.88, 0.895); 8 playouts or 1600 simulations
-# did no better.
+# --rollout-weight. Tuned on the previous Connect Four network (two-stage), at 800
+# simulations against mcts:1000 (100 games each, seeds 0, 1, 2): alone 0.845, 0.835; weight
+# 0.5 with 4 playouts 0.91, 0.885, 0.90. In a first trial (seeds 0, 1) weight 0.7 did worse
+# than 0.5 (0.905 and 0.86 against 0.92 and 0.91), as did c_puct 2.5 (0.88, 0.895); 8
+# playouts or 1600 simulations did no better. The shipped network (from scratch, stronger
+# alone) gains little from it: seed 0, alone 0.895 (89-1-10), weight 0.5 0.905 (89-3-8).
 DEFAULT_ROLLOUT_WEIGHT = {"tictactoe": 0.0, "connect4": 0.5}
 ROLLOUTS_PER_LEAF = 4
 NETWORK_MIN_BATCH = 8

@@ -59,8 +59,8 @@ class MixedEvaluator:
     random playouts from the leaf (AlphaGo's mixed leaf evaluation).
 
     Playouts see short tactics the network can misjudge, and cost little next to a forward
-    pass: 4 Connect Four playouts took 2.4 microseconds a leaf here, the network's
-    evaluation 126 microseconds a leaf at batch 128.
+    pass: 4 Connect Four playouts took 1.9 microseconds a leaf here, the shipped network's
+    evaluation 38 (bfloat16) or 103-111 (float32) microseconds a leaf at batch 128.
     """
 
     compiled_kind = None
