@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from games import Game
-from zeroplay.network import PolicyValueNet, masked_log_softmax
+from zeroplay.network import PolicyValueNet, masked_log_softmax, memory_format_for
 from zeroplay.runconfig import TrainingConfig
 from zeroplay.selfplay import Samples
 
@@ -64,7 +64,7 @@ def train(
     float32; the losses are taken in float32) in the channels-last layout."""
     device = next(net.parameters()).device
     low_precision = dtype == torch.bfloat16
-    memory_format = torch.channels_last if low_precision else torch.contiguous_format
+    memory_format = memory_format_for(dtype)
     net.to(memory_format=memory_format)
     lr = learning_rate(cfg, iteration)
     for group in optimizer.param_groups:
