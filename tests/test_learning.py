@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 import os
 import pickle
-import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,7 +25,7 @@ from zeroplay.network import (
     compute_dtype,
     fused_for_inference,
 )
-from zeroplay.run import _load_buffer, _save_buffer
+from zeroplay.run import INTERRUPT_AT_ENV, _load_buffer, _save_buffer
 from zeroplay.runconfig import (
     EvaluationConfig,
     GatingConfig,
@@ -71,12 +69,20 @@ def test_selfplay_targets_are_consistent():
     assert np.allclose(samples.policy.sum(axis=1), 1)
     assert not (samples.policy[~samples.legal] > 0).any()  # no visits to illegal moves
     assert set(np.unique(samples.value)) <= {-1.0, 0.0, 1.0}
-    # Outcomes alternate in sign along a decided game (each ply is the other player's view).
-    first_game = np.flatnonzero(samples.ply == 0)
-    end = first_game[1] if len(first_game) > 1 else len(samples)
-    values = samples.value[:end]
-    if values[0] != 0:
+    # Games are stored one after another, each from ply 0. Along a decided game the outcome
+    # alternates in sign (each ply is the other player's view) and the last mover won; a
+    # drawn game is 0 throughout.
+    starts = np.flatnonzero(samples.ply == 0)
+    games = np.split(samples.value, starts[1:])
+    assert len(games) == 8 and all(len(g) >= 5 for g in games)  # no win before move 5
+    decided = [g for g in games if g[0] != 0]
+    assert decided, "every game was drawn: nothing checked the outcome signs"
+    for values in decided:
         assert np.all(values[1:] == -values[:-1])
+        assert values[-1] == 1.0
+    for values in games:
+        if values[0] == 0:
+            assert np.all(values == 0)
 
 
 def test_folded_batchnorm_gives_the_same_outputs():
@@ -219,21 +225,26 @@ def test_augmentation_maps_positions_and_policies_together(game):
     policy = np.zeros_like(legal, dtype=np.float32)
     chosen = [int(np.flatnonzero(row)[0]) for row in legal]
     policy[np.arange(len(positions)), chosen] = 1.0
-    out_planes, out_legal, out_policy = augment(game, planes, legal, policy, rng)
+    out_planes, out_legal, out_policy, applied = augment(game, planes, legal, policy, rng)
+    assert len(set(applied.tolist())) == len(game.symmetries)  # every symmetry was drawn
+    cols = game.board_shape[1]
     for i, state in enumerate(positions):
+        symmetry = game.symmetries[applied[i]]
+        # Planes and per-action arrays under the one symmetry the augmentation reports.
+        assert np.array_equal(out_planes[i], game.transform_planes(planes[i], symmetry))
+        assert np.array_equal(out_legal[i], game.transform_policy(legal[i], symmetry))
+        assert np.array_equal(out_policy[i], game.transform_policy(policy[i], symmetry))
+        # The move the transformed policy names must be the stone the transformed child
+        # gained: the child's opponent plane (the mover's stones) minus the mover's plane.
         image_action = int(np.argmax(out_policy[i]))
-        # The transformed child: mark the chosen cell on the transformed planes and compare
-        # with the planes of the real child under the same symmetry.
-        symmetry = next(s for s in game.symmetries
-                        if np.array_equal(game.transform_planes(planes[i], s), out_planes[i])
-                        and np.array_equal(game.transform_policy(policy[i], s), out_policy[i]))
         child = game.apply(state, chosen[i])
         child_planes = game.transform_planes(game.encode(child), symmetry)
-        assert out_legal[i, image_action]
-        assert np.array_equal(game.transform_policy(legal[i], symmetry), out_legal[i])
-        # The child's side to move is the opponent: its opponent plane gained one stone.
         gained = child_planes[1] - out_planes[i][0]
-        assert gained.sum() == 1
+        assert gained.sum() == 1 and gained.min() == 0
+        cell = int(np.flatnonzero(gained.ravel())[0])
+        # A Connect Four move is its column; a tic-tac-toe move is its cell.
+        assert image_action == (cell % cols if game.name == "connect4" else cell)
+        assert out_legal[i, image_action]
 
 
 def test_checkpoint_round_trip(tmp_path):
@@ -334,30 +345,31 @@ def test_run_writes_every_artifact_and_resumes(tmp_path):
     assert meta["generation"] == 2 and meta["training_step"] == 10
 
 
-def test_run_interrupted_by_sigint_resumes(tmp_path):
+@pytest.mark.parametrize(("phase", "done_after"), [("training", 1), ("saving", 2)])
+def test_run_interrupted_by_sigint_resumes(tmp_path, phase, done_after):
+    """SIGINT at a set point of iteration 2 (sent by the run itself, see INTERRUPT_AT_ENV):
+    in training it loses iteration 2; while saving, the save completes before the stop."""
     run = tmp_path / "run"
     config = _write_tiny(tmp_path)
-    process = subprocess.Popen(
-        [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe", "--run",
-         str(run), "--config", str(config), "--iterations", "50", "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    deadline = time.time() + 240
-    while time.time() < deadline and not (run / "state.json").exists():
-        time.sleep(0.2)
-    assert (run / "state.json").exists()
-    time.sleep(0.5)  # now most likely inside a later iteration
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 130
-    assert "Traceback" not in stderr and "resume" in stderr
-    done = json.loads((run / "state.json").read_text())["iteration"]
-    assert 1 <= done < 50
+    interrupted = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--config",
+                           str(config), "--iterations", "50", "--quiet",
+                           env={**os.environ, INTERRUPT_AT_ENV: f"{phase}:2"})
+    assert interrupted.returncode == 130, interrupted.stderr
+    assert "Traceback" not in interrupted.stderr and "resume" in interrupted.stderr
+    state = json.loads((run / "state.json").read_text())
+    assert state["iteration"] == done_after
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [m["iteration"] for m in metrics] == list(range(1, done_after + 1))
+    with np.load(run / "replay.npz") as data:  # the buffer holds what state.json owns
+        assert sorted(set(data["generation"].tolist())) == list(range(1, done_after + 1))
+        assert len(data["value"]) == sum(m["selfplay"]["positions"] for m in metrics)
+    _, meta = load_checkpoint(run / "best.pt", TICTACTOE)
+    assert meta["generation"] == state["best_generation"]
     resumed = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations",
-                       str(done + 1), "--quiet")
+                       "3", "--quiet")
     assert resumed.returncode == 0, resumed.stderr
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert [m["iteration"] for m in metrics] == list(range(1, done + 2))
+    assert [m["iteration"] for m in metrics] == [1, 2, 3]
 
 
 def test_run_refuses_a_folder_that_is_not_a_run(tmp_path):

@@ -268,14 +268,32 @@ def test_mcts_beats_random_connect4():
     assert result.wins >= 95
 
 
+class BatchRecorder(PythonUniform):
+    def __init__(self):
+        super().__init__()
+        self.sizes: list[int] = []
+
+    def evaluate(self, game, planes, legal, states):
+        self.sizes.append(len(planes))
+        return super().evaluate(game, planes, legal, states)
+
+
 def test_single_tree_gathers_a_minimum_batch_with_virtual_loss():
-    evaluator = PythonUniform()
+    evaluator = BatchRecorder()
     config = SearchConfig(simulations=400, min_batch_leaves=8)
     searcher = searched(CONNECT4, "", evaluator, config)
     assert searcher.visit_counts(0).sum() == 400
-    # 1 root expansion + 400 / 8 = 50 full batches; a batch ends early only on a collision
-    # (two walks reaching the same pending leaf), which is rare.
-    assert 51 <= evaluator.batches <= 60
+    tree = searcher.tree
+    expanded = int((tree.first_child[0, :tree.node_count[0]] >= 0).sum())
+    # Every leaf handed out was expanded exactly once (no terminal is reached this early):
+    # the root alone first, then batches of at most 8.
+    assert sum(evaluator.sizes) == expanded == 401
+    assert evaluator.sizes[0] == 1 and max(evaluator.sizes) == 8
+    # Exact, not a band: with uniform priors and no root noise the walks are deterministic
+    # (the same for every seed). 52 = the root, 49 full batches and two cut short (7 and 1
+    # leaves) by a walk reaching a leaf already waiting in the batch.
+    assert evaluator.batches == 52
+    assert sorted(evaluator.sizes) == [1, 1, 7] + [8] * 49
 
 
 def test_sims_option_leaves_an_explicit_mcts_count_alone():

@@ -12,8 +12,12 @@ Files in the run folder (every one written to a temporary name, then renamed):
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
+import os
+import signal
+import threading
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -36,6 +40,35 @@ from zeroplay.training import make_optimizer, train
 
 class RunError(UserError):
     """A run folder that cannot be started or resumed (reported in one line)."""
+
+
+# Test hook: "PHASE:ITERATION" (e.g. "training:2", "saving:2") makes the run send itself
+# SIGINT when it reaches that point, so interrupt tests do not depend on timing.
+INTERRUPT_AT_ENV = "ZEROPLAY_INTERRUPT_AT"
+
+
+def _reached(phase: str, iteration: int) -> None:
+    if os.environ.get(INTERRUPT_AT_ENV) == f"{phase}:{iteration}":
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+@contextlib.contextmanager
+def _interrupts_deferred():
+    """Hold Ctrl-C and SIGTERM until the block ends, then stop: the files of an iteration are
+    written as a whole or not at all (a kill -9 can still cut in; see state.json)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if received:
+        raise KeyboardInterrupt
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -168,6 +201,7 @@ class Run:
         started = time.perf_counter()
 
         # 1. self-play with the best network
+        _reached("selfplay", iteration)
         evaluator = NetworkEvaluator(best, self.device, self.precision)
         with self._bar(cfg.selfplay.games_per_iteration, f"iter {iteration} self-play") as bar:
             samples, play_stats = play_games(self.game, evaluator, cfg.selfplay, seed,
@@ -191,6 +225,7 @@ class Run:
             optimizer.load_state_dict(torch.load(opt_path, map_location=self.device,
                                                  weights_only=True))
         train_start = time.perf_counter()
+        _reached("training", iteration)
         with self._bar(cfg.training.steps_per_iteration, f"iter {iteration} training") as bar:
             train_stats = train(latest, optimizer, self.game, self.buffer, cfg.training,
                                 iteration, rng, on_step=lambda: bar.update(1),
@@ -200,6 +235,7 @@ class Run:
 
         # 4. gating: the new network against the best
         arena_start = time.perf_counter()
+        _reached("gating", iteration)
         gate = cfg.gating
         with self._bar(gate.games, f"iter {iteration} arena") as bar:
             result = play_match(
@@ -225,16 +261,8 @@ class Run:
         elo = dict(self.state["elo"])
         elo[str(iteration)] = elo[str(best_generation)] + result.elo
 
-        # 5. save: checkpoints and buffer first, state.json last (the commit point)
-        save_checkpoint(self._checkpoint(iteration), latest, iteration, step,
-                        extra={"elo": elo[str(iteration)]})
-        optimizer_bytes = io.BytesIO()
-        torch.save(optimizer.state_dict(), optimizer_bytes)
-        atomic_write_bytes(opt_path, lambda handle: handle.write(optimizer_bytes.getvalue()))
         if promoted:
             best_generation = iteration
-            self._publish_best(iteration)
-        _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
         record = {
             "iteration": iteration,
             "generation": iteration,
@@ -260,12 +288,8 @@ class Run:
             "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
                         "arena": arena_seconds, "total": time.perf_counter() - started},
         }
-        self.metrics.append(record)
-        _write_text(self.folder / "metrics.jsonl",
-                    "".join(json.dumps(m) + "\n" for m in self.metrics))
-        self.state = {"iteration": iteration, "best_generation": best_generation,
-                      "training_step": step, "elo": elo}
-        _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
+        with _interrupts_deferred():
+            self._save(record, latest, optimizer, elo)
         self._log(
             f"iter {iteration:3d}  games {play_stats.games} ({play_stats.games_per_second:.1f}/s)"
             f"  positions {play_stats.positions} ({play_stats.positions_per_second:.0f}/s)"
@@ -279,6 +303,27 @@ class Run:
             + f"  {record['seconds']['total']:.0f}s"
         )
         return record
+
+    def _save(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
+        """Write an iteration's files: checkpoints and buffer first, state.json last (the
+        commit point that a resumed run starts from)."""
+        iteration = record["iteration"]
+        save_checkpoint(self._checkpoint(iteration), latest, iteration,
+                        record["training_steps"], extra={"elo": elo[str(iteration)]})
+        optimizer_bytes = io.BytesIO()
+        torch.save(optimizer.state_dict(), optimizer_bytes)
+        atomic_write_bytes(self.folder / "optimizer.pt",
+                           lambda handle: handle.write(optimizer_bytes.getvalue()))
+        _reached("saving", iteration)
+        if record["promoted"]:
+            self._publish_best(iteration)
+        _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
+        self.metrics.append(record)
+        _write_text(self.folder / "metrics.jsonl",
+                    "".join(json.dumps(m) + "\n" for m in self.metrics))
+        self.state = {"iteration": iteration, "best_generation": record["best_generation"],
+                      "training_step": record["training_steps"], "elo": elo}
+        _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
 
     def run(self, iterations: int) -> None:
         while self.iteration < iterations:

@@ -14,7 +14,11 @@ from zeroplay.selfplay import Samples
 
 
 def augment(game: Game, planes, legal, policy, rng: np.random.Generator):
-    """Each sample under a random board symmetry (planes and per-action arrays alike)."""
+    """Each sample under a random board symmetry (planes and per-action arrays alike).
+
+    Returns the transformed ``planes, legal, policy`` and, per sample, the index in
+    ``game.symmetries`` of the symmetry applied to it (0, the identity, leaves it as it was).
+    """
     choice = rng.integers(len(game.symmetries), size=len(planes))
     planes, legal, policy = planes.copy(), legal.copy(), policy.copy()
     for index, symmetry in enumerate(game.symmetries):
@@ -24,7 +28,7 @@ def augment(game: Game, planes, legal, policy, rng: np.random.Generator):
         planes[rows] = game.transform_planes(planes[rows], symmetry)
         legal[rows] = game.transform_policy(legal[rows], symmetry)
         policy[rows] = game.transform_policy(policy[rows], symmetry)
-    return planes, legal, policy
+    return planes, legal, policy, choice
 
 
 @dataclass
@@ -78,7 +82,7 @@ def train(
         rows = rng.integers(len(buffer), size=min(cfg.batch_size, len(buffer)))
         planes, legal, policy = buffer.planes[rows], buffer.legal[rows], buffer.policy[rows]
         if cfg.augment:
-            planes, legal, policy = augment(game, planes, legal, policy, rng)
+            planes, legal, policy, _ = augment(game, planes, legal, policy, rng)
         x = torch.from_numpy(planes).to(device).contiguous(memory_format=memory_format)
         mask = torch.from_numpy(legal).to(device)
         target_policy = torch.from_numpy(policy).to(device)
