@@ -66,6 +66,7 @@ def test_selfplay_targets_are_consistent():
     samples, stats = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=0)
     assert stats.games == 8 and stats.positions == len(samples)
     assert stats.wins_first + stats.draws + stats.wins_second == 8
+    assert stats.failed_expansions == 0
     assert np.allclose(samples.policy.sum(axis=1), 1)
     assert not (samples.policy[~samples.legal] > 0).any()  # no visits to illegal moves
     assert set(np.unique(samples.value)) <= {-1.0, 0.0, 1.0}

@@ -188,20 +188,71 @@ def test_never_plays_a_proven_loss_when_another_move_exists():
             assert not (tree.solved[0, child] and tree.solved_value[0, child] == -1)
 
 
-def test_full_tree_keeps_searching():
+def test_a_tree_built_too_small_counts_its_failed_expansions():
     config = ROLLOUT_SEARCH.with_(simulations=2000, reuse_tree=False)
     searcher = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
-    small = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
-    # Shrink the second tree to 50 nodes by rebuilding it with a tiny capacity.
+    assert searcher.failed_expansions == 0
     from zeroplay.tree import make_tree
 
-    small.tree = make_tree(1, 50, small.tree.rng)
-    for s in (searcher, small):
-        s.set_root(0, CONNECT4.initial_state())
-        s.search(np.array([0]))
-        assert s.visit_counts(0).sum() == 2000
-    assert small.tree.node_count[0] <= 50
-    assert searcher.tree.node_count[0] > 50
+    searcher.tree = make_tree(1, 50, searcher.tree.rng)  # far below capacity_for's 14,008
+    searcher.set_root(0, CONNECT4.initial_state())
+    searcher.search(np.array([0]))
+    assert searcher.visit_counts(0).sum() == 2000  # it still searches, on what it has
+    assert searcher.tree.node_count[0] <= 50
+    assert searcher.failed_expansions > 0  # and says so
+
+
+def check_links(tree, b=0):
+    """Parent links point at earlier nodes and agree with the child blocks."""
+    count = tree.node_count[b]
+    for node in range(1, count):
+        parent = tree.parent[b, node]
+        first = tree.first_child[b, parent]
+        assert 0 <= parent < node and first <= node < first + tree.num_children[b, parent]
+    expanded = tree.first_child[b, :count] >= 0
+    ends = tree.first_child[b, :count][expanded] + tree.num_children[b, :count][expanded]
+    assert (ends <= count).all()
+
+
+def test_tree_reuse_never_overflows_over_a_whole_game():
+    # 1,600 simulations a move with the kept subtree growing along a game: the tree is
+    # trimmed at the start of a search whenever the next one might not fit.
+    config = ROLLOUT_SEARCH.with_(simulations=1600)
+    searcher = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=2)
+    state = CONNECT4.initial_state()
+    searcher.set_root(0, state)
+    capacity = searcher.tree.visits.shape[1]
+    kept = []
+    while not CONNECT4.is_terminal(state):
+        kept.append(int(searcher.tree.node_count[0]))
+        searcher.search(np.array([0]))
+        assert searcher.failed_expansions == 0
+        assert searcher.tree.node_count[0] <= capacity
+        check_links(searcher.tree)
+        action = searcher.choose(0)
+        state = CONNECT4.apply(state, action)
+        if not CONNECT4.is_terminal(state):
+            searcher.advance(0, action, state)
+    assert max(kept) > capacity / 2  # the reused subtree was large enough to need trimming
+
+
+def test_trimming_keeps_the_shallow_tree_and_its_statistics():
+    from zeroplay.tree import make_room
+
+    config = ROLLOUT_SEARCH.with_(simulations=3000)
+    searcher = searched(CONNECT4, "", RolloutEvaluator(), config)
+    tree = searcher.tree
+    before = searcher.visit_counts(0)
+    root_children = tree.visits[0, 1:8].copy()
+    used = int(tree.node_count[0])
+    make_room(tree, 0, tree.visits.shape[1] - used // 3)  # leave room for a third only
+    assert tree.node_count[0] <= used // 3
+    check_links(tree)
+    assert np.array_equal(searcher.visit_counts(0), before)  # the root's children stay
+    assert np.array_equal(tree.visits[0, 1:8], root_children)
+    searcher.search(np.array([0]), simulations=500)
+    assert searcher.visit_counts(0).sum() == before.sum() + 500
+    assert searcher.failed_expansions == 0
 
 
 def test_tree_reuse_keeps_the_subtree():
@@ -221,11 +272,7 @@ def test_tree_reuse_keeps_the_subtree():
     assert {int(a): int(v) for a, v in enumerate(searcher.visit_counts(0)) if v} == {
         a: v for a, v in grandchildren.items() if v}
     assert np.array_equal(tree.state[0, 0], CONNECT4.apply(root, 3))
-    # Parent links of the compacted tree point at earlier nodes and agree with child blocks.
-    for node in range(1, tree.node_count[0]):
-        parent = tree.parent[0, node]
-        first = tree.first_child[0, parent]
-        assert first <= node < first + tree.num_children[0, parent]
+    check_links(tree)  # the compacted tree's links
     searcher.search(np.array([0]))
     assert searcher.visit_counts(0).sum() == before_visits - 1 + 1000
 

@@ -25,7 +25,7 @@ from games import dispatch
 from games.base import STATE_SIZE
 from zeroplay import rng as rng_mod
 from zeroplay.rollout import playout_with
-from zeroplay.tree import init_node
+from zeroplay.tree import init_node, make_room
 
 UNIFORM, ROLLOUT = 0, 1  # compiled evaluator kinds
 
@@ -210,7 +210,9 @@ def _mix_root_noise(tree, b, params) -> None:
 @njit(cache=True, inline="always")
 def expand(game_id, tree, b, node, legal, priors, params) -> bool:
     """Create the children of ``node`` (priors renormalised over legal moves). Returns whether
-    the node became solved because a child is terminal. A full tree leaves the node a leaf."""
+    the node became solved because a child is terminal. A full tree leaves the node a leaf
+    and counts the failure (``Tree.failed_expansions``); trees sized by ``capacity_for`` and
+    trimmed by ``begin_search`` never fill."""
     num_actions = legal.shape[0]
     count = 0
     total = 0.0
@@ -220,6 +222,7 @@ def expand(game_id, tree, b, node, legal, priors, params) -> bool:
             total += max(priors[a], 0.0)
     start = tree.node_count[b]
     if start + count > tree.visits.shape[1]:
+        tree.failed_expansions[b] += 1
         return False
     tree.first_child[b, node] = start
     tree.num_children[b, node] = count
@@ -294,9 +297,12 @@ def run_compiled(game_id, kind, tree, slots, target, leaves_per_tree, params, le
 
 
 @njit(cache=True)
-def begin_search(tree, slots, add_noise, params) -> None:
-    """Reset the per-search counters; arrange Dirichlet noise at each root when asked."""
+def begin_search(tree, slots, add_noise, params, simulations, num_actions) -> None:
+    """Reset the per-search counters, trim a kept subtree that would leave too little room
+    for ``simulations`` more, and arrange Dirichlet noise at each root when asked."""
+    needed = (simulations + 1) * num_actions  # the root and one leaf a simulation
     for b in slots:
+        make_room(tree, b, needed)
         tree.simulations[b] = 0
         tree.in_flight[b] = 0
         tree.noise_pending[b] = False

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -9,8 +10,50 @@ import numpy as np
 from games import Game
 from zeroplay import search, tree
 from zeroplay.config import SearchConfig
+from zeroplay.errors import UserError
 from zeroplay.evaluators import Evaluator
 from zeroplay.rng import make_seeds
+
+
+class SearchTooLargeError(UserError):
+    """A simulation count (or number of games) whose trees would not fit in memory."""
+
+
+def available_memory_bytes() -> int:
+    """Memory the system can give without swapping (MemAvailable), or physical memory."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+# Trees may take this share of the available memory; the rest is the network's and the OS's.
+TREE_MEMORY_SHARE = 0.5
+
+
+def check_tree_fits(num_trees: int, simulations: int, num_actions: int, reuse: bool) -> None:
+    """Refuse, in one line, trees that would not fit in memory (rather than failing with an
+    allocation error, or being killed by the kernel later on a machine that overcommits)."""
+    per_tree = tree.node_bytes() * num_trees
+
+    def need(sims: int) -> int:
+        return tree.capacity_for(sims, num_actions, reuse) * per_tree
+
+    budget = TREE_MEMORY_SHARE * available_memory_bytes()
+    if need(simulations) <= budget:
+        return
+    largest = int(simulations * budget / need(simulations))  # capacity grows linearly
+    while largest > 0 and need(largest) > budget:
+        largest -= 1
+    games = f" for each of {num_trees:,} games" if num_trees > 1 else ""
+    raise SearchTooLargeError(
+        f"{simulations:,} simulations a move{games} need {need(simulations) / 2**30:,.1f} GiB "
+        f"of search tree, more than the {budget / 2**30:,.1f} GiB this machine can spare; "
+        f"at most {largest:,} fit")
 
 
 class Searcher:
@@ -32,8 +75,8 @@ class Searcher:
         self.evaluator = evaluator
         self.config = config
         self.params = config.params(game.typical_legal_moves)
-        per_search = (config.simulations + 1) * game.num_actions + 1
-        capacity = 2 * per_search if config.reuse_tree else per_search
+        capacity = tree.capacity_for(config.simulations, game.num_actions, config.reuse_tree)
+        check_tree_fits(num_trees, config.simulations, game.num_actions, config.reuse_tree)
         self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
         batch = num_trees * max(1, config.leaves_per_tree) + max(1, config.min_batch_leaves)
         self.leaves = search.make_leaf_buffer(
@@ -67,9 +110,13 @@ class Searcher:
 
     def _search(self, slots: np.ndarray, simulations: int | None, add_noise: bool) -> None:
         target = self.config.simulations if simulations is None else simulations
+        if target > self.config.simulations:
+            raise ValueError(f"{target} simulations: the trees are sized for at most "
+                             f"{self.config.simulations}")
         leaves_per_tree = max(1, self.config.leaves_per_tree,
                               -(-self.config.min_batch_leaves // max(1, len(slots))))
-        search.begin_search(self.tree, slots, add_noise, self.params)
+        search.begin_search(self.tree, slots, add_noise, self.params, target,
+                            self.game.num_actions)
         kind = self.evaluator.compiled_kind
         gid = self.game.game_id
         if kind is not None:
@@ -91,6 +138,12 @@ class Searcher:
             search.expand_and_backup(gid, self.tree, count, self.leaves,
                                      np.ascontiguousarray(priors, dtype=np.float32),
                                      np.ascontiguousarray(values, dtype=np.float32), self.params)
+
+    @property
+    def failed_expansions(self) -> int:
+        """Leaves that could not be expanded for want of room: 0 unless the trees were
+        replaced by smaller ones (a test does that on purpose)."""
+        return int(self.tree.failed_expansions.sum())
 
     # ---- results --------------------------------------------------------------------------
     def choose(self, slot: int, temperature: float = 0.0) -> int:

@@ -53,6 +53,7 @@ class SelfPlayStats:
     resignations: int
     false_resignations: int  # in no-resign games: the side that would have resigned did not lose
     would_resign: int
+    failed_expansions: int = 0  # leaves the trees had no room for (must stay 0)
 
     @property
     def games_per_second(self) -> float:
@@ -150,5 +151,6 @@ def play_games(
         wins_second=sum(w == 2 for w in winners), resignations=sum(resigned),
         false_resignations=false_resignations,
         would_resign=sum(1 for p in would_resign_player if p),
+        failed_expansions=searcher.failed_expansions,
     )  # fmt: skip
     return samples, stats

@@ -36,6 +36,26 @@ class Tree(NamedTuple):
     noise_pending: np.ndarray  # (B,) bool: mix Dirichlet noise into the root when expanded
     simulations: np.ndarray  # (B,) int32: simulations finished in the current search
     in_flight: np.ndarray  # (B,) int32: leaves handed out and not yet backed up
+    # (B,) int64: leaves that could not be expanded for want of room; 0 unless a tree was
+    # built smaller than ``capacity_for`` says (it is reported, never silent)
+    failed_expansions: np.ndarray
+
+
+def capacity_for(simulations: int, num_actions: int, reuse: bool) -> int:
+    """Nodes a tree needs so that no expansion can fail.
+
+    A search expands at most its root and one leaf per simulation, each adding at most
+    ``num_actions`` children. With reuse the kept subtree is trimmed at the start of each
+    search to leave that much room (``make_room``), so twice the need always suffices.
+    """
+    per_search = (simulations + 1) * num_actions + 1
+    return 2 * per_search if reuse else per_search
+
+
+def node_bytes() -> int:
+    """Memory per node over all the per-node arrays of ``Tree``."""
+    probe = make_tree(1, 1, np.zeros(1, dtype=np.uint64))
+    return sum(array.nbytes for array in probe if array.ndim >= 2)
 
 
 def make_tree(num_trees: int, capacity: int, seeds: np.ndarray) -> Tree:
@@ -57,6 +77,7 @@ def make_tree(num_trees: int, capacity: int, seeds: np.ndarray) -> Tree:
         noise_pending=np.zeros(B, dtype=np.bool_),
         simulations=np.zeros(B, dtype=np.int32),
         in_flight=np.zeros(B, dtype=np.int32),
+        failed_expansions=np.zeros(B, dtype=np.int64),
     )
 
 
@@ -96,26 +117,31 @@ def find_child(tree, b, node, action) -> int:
 
 
 @njit(cache=True)
-def reroot(tree, b, new_root) -> None:
-    """Keep only the subtree below ``new_root``, compacted so that it becomes node 0.
+def compact(tree, b, new_root, limit) -> None:
+    """Keep the subtree below ``new_root``, at most ``limit`` nodes of it, compacted so that
+    ``new_root`` becomes node 0.
 
-    Breadth-first copy into scratch arrays keeps each child block contiguous.
+    A breadth-first copy keeps each child block contiguous. A block that would pass
+    ``limit`` is dropped whole, and its parent becomes an unexpanded leaf that keeps its
+    visits, value and proof: the shallow, most visited part of the tree survives.
     """
     order = np.empty(tree.node_count[b], dtype=np.int32)  # old index, in new order
     new_index = np.full(tree.node_count[b], -1, dtype=np.int32)
+    kept_children = np.zeros(tree.node_count[b], dtype=np.bool_)  # by new index
     order[0] = new_root
     new_index[new_root] = 0
     count = 1
     head = 0
     while head < count:
         old = order[head]
-        head += 1
         start = tree.first_child[b, old]
-        if start >= 0:
+        if start >= 0 and count + tree.num_children[b, old] <= limit:
+            kept_children[head] = True
             for child in range(start, start + tree.num_children[b, old]):
                 order[count] = child
                 new_index[child] = count
                 count += 1
+        head += 1
     fields_i32 = (tree.parent, tree.first_child, tree.visits)
     for arr in fields_i32:
         scratch = arr[b, order[:count]].copy()
@@ -132,11 +158,28 @@ def reroot(tree, b, new_root) -> None:
     for node in range(count):
         if tree.parent[b, node] >= 0:
             tree.parent[b, node] = new_index[tree.parent[b, node]]
-        if tree.first_child[b, node] >= 0:
+        if kept_children[node]:
             tree.first_child[b, node] = new_index[tree.first_child[b, node]]
+        else:
+            tree.first_child[b, node] = -1
+            tree.num_children[b, node] = 0
     tree.parent[b, 0] = -1
     tree.action[b, 0] = -1
     tree.node_count[b] = count
+
+
+@njit(cache=True)
+def reroot(tree, b, new_root) -> None:
+    """Keep only the subtree below ``new_root``, compacted so that it becomes node 0."""
+    compact(tree, b, new_root, tree.visits.shape[1])
+
+
+@njit(cache=True)
+def make_room(tree, b, needed) -> None:
+    """Trim tree ``b`` (keeping its root) so that ``needed`` more nodes fit."""
+    capacity = tree.visits.shape[1]
+    if tree.node_count[b] + needed > capacity:
+        compact(tree, b, 0, max(1, capacity - needed))
 
 
 @njit(cache=True)

@@ -129,6 +129,7 @@ def selfplay_throughput(quick: bool, precision: str = "auto") -> dict:
         "inference_share": stats.inference_seconds / stats.seconds,
         "search_share": stats.search_seconds / stats.seconds,
         "other_share": other / stats.seconds,
+        "failed_expansions": stats.failed_expansions,
         "torch_threads": torch.get_num_threads(),
         "precision": str(evaluator.dtype).removeprefix("torch."),
     }
@@ -180,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {sp['precision']:>8}: {sp['positions_per_second']:.1f} positions/s "
               f"({sp['games']} games at once); wall time: inference "
               f"{sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
-              f"other {sp['other_share']:.0%}")
+              f"other {sp['other_share']:.0%}; failed expansions {sp['failed_expansions']}")
     print(f"  automatic precision ({report['selfplay_connect4']['precision']}): "
           f"{report['selfplay_speedup_over_float32']:.2f}x float32")
     return 0
