@@ -12,14 +12,16 @@ from torch.nn import functional
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from games import Game
+from zeroplay.config import setting
 from zeroplay.names import PRECISIONS
 
 
 @dataclass(frozen=True)
 class NetworkConfig:
-    blocks: int = 5
-    channels: int = 64
-    value_hidden: int = 64
+    # Upper bounds keep a typo from allocating gigabytes; they are far above useful sizes.
+    blocks: int = setting(5, 0, 64)
+    channels: int = setting(64, 1, 1024)
+    value_hidden: int = setting(64, 1, 4096)
 
     def as_dict(self) -> dict:
         return asdict(self)

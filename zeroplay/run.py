@@ -33,7 +33,7 @@ from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkp
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
-from zeroplay.runconfig import RunConfig, from_toml, to_toml
+from zeroplay.runconfig import RunConfig, from_toml, to_toml, validate
 from zeroplay.selfplay import Samples, play_games
 from zeroplay.training import make_optimizer, train
 
@@ -138,8 +138,9 @@ class Run:
         if init is not None:
             start_net, _ = load_checkpoint(init, get_game(game))
             config = replace(config, network=start_net.config)
+        # Everything that can refuse the run does so before the folder exists.
+        run = cls(folder, validate(config), device, quiet, precision)
         folder.mkdir(parents=True, exist_ok=True)
-        run = cls(folder, config, device, quiet, precision)
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
             run._publish_best(0)

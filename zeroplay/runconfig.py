@@ -6,49 +6,51 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 
+from zeroplay.config import SettingError, check_ranges, setting
 from zeroplay.errors import UserError
 from zeroplay.network import DEFAULT_NETWORKS, NetworkConfig
 
 
 @dataclass(frozen=True)
 class SelfPlayConfig:
-    games_per_iteration: int = 64  # played at once: one network call per batch of leaves
-    simulations: int = 100
-    c_puct: float = 1.5
-    fpu_reduction: float = 0.25
-    dirichlet_epsilon: float = 0.25
-    temperature_moves: int = 8  # sample moves by visit counts for this many plies, then best
+    games_per_iteration: int = setting(64, 1)  # played at once: one network call a batch
+    simulations: int = setting(100, 1)
+    c_puct: float = setting(1.5, 0, open_low=True)
+    fpu_reduction: float = setting(0.25, 0, 2)
+    dirichlet_epsilon: float = setting(0.25, 0, 1)
+    # sample moves by visit counts for this many plies, then play the best
+    temperature_moves: int = setting(8, 0)
     # Share of moves played uniformly at random (the position's search target is still
     # recorded): reaches positions that good play never visits, which the raw policy must
     # also handle.
-    random_move_fraction: float = 0.0
-    resign_threshold: float = -1.0  # resign below this root value; -1 never resigns
-    no_resign_fraction: float = 0.2  # share of games that never resign (measures false ones)
+    random_move_fraction: float = setting(0.0, 0, 1, open_high=True)
+    resign_threshold: float = setting(-1.0, -1, 1)  # resign below this root value; -1 never
+    no_resign_fraction: float = setting(0.2, 0, 1)  # games that never resign (false ones)
 
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    batch_size: int = 256
-    steps_per_iteration: int = 100
-    learning_rate: float = 2e-3
-    learning_rate_decay: float = 1.0  # multiplied in every iteration
-    min_learning_rate: float = 1e-4
-    weight_decay: float = 1e-4
-    window_generations: int = 8  # replay buffer: samples of the last N iterations
+    batch_size: int = setting(256, 1, 65536)
+    steps_per_iteration: int = setting(100, 1)
+    learning_rate: float = setting(2e-3, 0, 10, open_low=True)
+    learning_rate_decay: float = setting(1.0, 0, 1, open_low=True)  # factor per iteration
+    min_learning_rate: float = setting(1e-4, 0, 10)
+    weight_decay: float = setting(1e-4, 0, 1, open_high=True)
+    window_generations: int = setting(8, 1)  # replay buffer: samples of the last N iterations
     # Value target = (1 - w) * final outcome + w * root search value. The outcome is exact
     # but noisy (one game; exploration moves late in it); the search value is less noisy
     # and exact where the solver proved the root.
-    value_target_search_weight: float = 0.0
+    value_target_search_weight: float = setting(0.0, 0, 1)
     augment: bool = True  # a random board symmetry for every sample
 
 
 @dataclass(frozen=True)
 class GatingConfig:
-    games: int = 40
-    simulations: int = 100
-    threshold: float = 0.55  # promote when the new network scores at least this
+    games: int = setting(40, 1)
+    simulations: int = setting(100, 1)
+    threshold: float = setting(0.55, 0, 1)  # promote when the new network scores this
     always_promote: bool = False  # AlphaZero style: every new network becomes the best
-    opening_moves: int = 2
+    opening_moves: int = setting(2, 0)
 
 
 @dataclass(frozen=True)
@@ -57,16 +59,16 @@ class EvaluationConfig:
     one scale (the gating Elo is chained, and inflates)."""
 
     opponent: str = ""  # an agent spec, e.g. "mcts:1000"; empty: no evaluation
-    games: int = 20
-    simulations: int = 200  # of the network under test
-    every: int = 5  # iterations
+    games: int = setting(20, 0)  # 0: no evaluation
+    simulations: int = setting(200, 1)  # of the network under test
+    every: int = setting(5, 1)  # iterations
 
 
 @dataclass(frozen=True)
 class RunConfig:
     game: str
-    iterations: int = 20
-    seed: int = 0
+    iterations: int = setting(20, 1)
+    seed: int = setting(0, 0)
     network: NetworkConfig = field(default_factory=NetworkConfig)
     selfplay: SelfPlayConfig = field(default_factory=SelfPlayConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
@@ -173,7 +175,35 @@ def from_toml(text: str, game: str) -> RunConfig:
     data.pop("game", None)
     if data:
         raise ConfigError(f"unknown setting {next(iter(data))!r}")
-    return replace(base, **changes)
+    return validate(replace(base, **changes))
+
+
+def validate(config: RunConfig) -> RunConfig:
+    """Check every setting against its range, and that the searches it asks for fit in
+    memory, before any work starts; ``ConfigError`` names the first offence."""
+    from games import get_game
+    from zeroplay.searcher import check_tree_fits
+
+    try:
+        check_ranges(config, "")
+        for name in SECTIONS:
+            check_ranges(getattr(config, name), f"[{name}] ")
+    except SettingError as error:
+        raise ConfigError(str(error)) from None
+    game = get_game(config.game)
+    if config.gating.opening_moves >= game.max_game_length:
+        raise ConfigError(f"[gating] opening_moves = {config.gating.opening_moves}: expected "
+                          f"fewer than the {game.max_game_length} moves of a game")
+    searches = [("selfplay", config.selfplay.games_per_iteration, config.selfplay.simulations),
+                ("gating", config.gating.games, config.gating.simulations)]
+    if config.evaluation.opponent and config.evaluation.games:
+        searches.append(("evaluation", config.evaluation.games, config.evaluation.simulations))
+    for section, games, simulations in searches:
+        try:
+            check_tree_fits(games, simulations, game.num_actions, reuse=True)
+        except UserError as error:
+            raise ConfigError(f"[{section}] games and simulations: {error}") from None
+    return config
 
 
 def load_config_file(path: Path, game: str) -> RunConfig:
@@ -181,4 +211,7 @@ def load_config_file(path: Path, game: str) -> RunConfig:
         text = Path(path).read_text()
     except OSError as error:
         raise ConfigError(f"{path}: {error.strerror}") from None
-    return from_toml(text, game)
+    try:
+        return from_toml(text, game)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None
