@@ -16,6 +16,7 @@ compiled code through ``games.dispatch`` (integer dispatch keeps numba's cache w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -177,8 +178,47 @@ class Game:
         return "illegal move"
 
     # ---- display ------------------------------------------------------------------------
-    def render(self, state: np.ndarray, color: bool = False) -> str:  # pragma: no cover
+    def landing_cell(self, state: np.ndarray, action: int) -> int:
+        """The board cell (``row * cols + col``, row 0 at the top, as in the planes) that
+        ``action`` fills when played at ``state``."""
         raise NotImplementedError
+
+    def winning_line(self, state: np.ndarray) -> list[int]:
+        """The cells of the line that ended the game (the last mover's), or [] if none."""
+        raise NotImplementedError
+
+    def format_cell(self, cell: int) -> str:
+        """A cell (``landing_cell``'s numbering) in words a player reads."""
+        return str(cell + 1)
+
+    def render(self, state: np.ndarray, color: bool = False, last: int | None = None,
+               line: Sequence[int] = ()) -> str:  # pragma: no cover
+        """The board as text: ``last`` (a cell) marked, the cells of ``line`` highlighted."""
+        raise NotImplementedError
+
+
+# Terminal styles for the boards: the last move underlined, a winning line reversed.
+STYLE_LAST = "\033[4m"
+STYLE_LINE = "\033[7m"
+STYLE_RESET = "\033[0m"
+
+
+def styled(mark: str, is_last: bool, in_line: bool) -> str:
+    """A cell's mark in colour mode: the last move underlined, a winning line reversed."""
+    if in_line:
+        return f"{STYLE_LINE}{mark}{STYLE_RESET}"
+    if is_last:
+        return f"{STYLE_LAST}{mark}{STYLE_RESET}"
+    return mark
+
+
+def spaced_row(marks: list[str], last: int | None) -> str:
+    """Marks with a space either side of each; the last move's mark in brackets, which take
+    the places of the spaces beside it so the board keeps its width."""
+    gaps = [" "] * (len(marks) + 1)
+    if last is not None:
+        gaps[last], gaps[last + 1] = "[", "]"
+    return "".join(gap + mark for gap, mark in zip(gaps, marks, strict=False)) + gaps[-1]
 
 
 def cell_of_player(state: np.ndarray, bit: int) -> int:

@@ -7,6 +7,8 @@ The state's ``STONES`` field holds the side to move's stones and ``OCCUPIED`` ev
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numba import njit
 
@@ -20,6 +22,8 @@ from games.base import (
     Game,
     Symmetry,
     cell_of_player,
+    spaced_row,
+    styled,
 )
 
 GAME_ID = 1
@@ -102,14 +106,42 @@ class ConnectFour(Game):
     def illegal_reason(self) -> str:
         return "that column is full"
 
-    def render(self, state: np.ndarray, color: bool = False) -> str:
+    def landing_cell(self, state: np.ndarray, action: int) -> int:
+        height = bin((int(state[OCCUPIED]) >> (action * COLUMN_BITS)) & 0x7F).count("1")
+        return (HEIGHT - 1 - height) * WIDTH + action
+
+    def winning_line(self, state: np.ndarray) -> list[int]:
+        if state[STATUS] != LAST_MOVER_WON:
+            return []
+        mover = int(state[STONES]) ^ int(state[OCCUPIED])  # the last mover's stones
+        cells: set[int] = set()
+        for col in range(WIDTH):
+            for row in range(HEIGHT):
+                for d_col, d_row in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                    line = [(col + k * d_col, row + k * d_row) for k in range(4)]
+                    if all(0 <= c < WIDTH and 0 <= r < HEIGHT
+                           and (mover >> (c * COLUMN_BITS + r)) & 1 for c, r in line):
+                        cells.update((HEIGHT - 1 - r) * WIDTH + c for c, r in line)
+        return sorted(cells)
+
+    def format_cell(self, cell: int) -> str:
+        return f"column {cell % WIDTH + 1} row {HEIGHT - cell // WIDTH}"
+
+    def render(self, state: np.ndarray, color: bool = False, last: int | None = None,
+               line: Sequence[int] = ()) -> str:
         marks = {0: ".", 1: "X", 2: "O"}
         if color:
             marks = {0: "\033[2m.\033[0m", 1: "\033[1;31mX\033[0m", 2: "\033[1;33mO\033[0m"}
         rows = []
         for row in range(HEIGHT - 1, -1, -1):
-            cells = [marks[cell_of_player(state, col * COLUMN_BITS + row)] for col in range(WIDTH)]
-            rows.append("| " + " ".join(cells) + " |")
+            top_row = HEIGHT - 1 - row  # cells count rows from the top
+            cells = []
+            for col in range(WIDTH):
+                mark = marks[cell_of_player(state, col * COLUMN_BITS + row)]
+                cell = top_row * WIDTH + col
+                cells.append(styled(mark, cell == last, cell in line) if color else mark)
+            marked = None if color or last is None or last // WIDTH != top_row else last % WIDTH
+            rows.append("|" + spaced_row(cells, marked) + "|")
         rows.append("+" + "-" * (2 * WIDTH + 1) + "+")
         rows.append("  " + " ".join(str(c + 1) for c in range(WIDTH)))
         return "\n".join(rows)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numba import njit
 
@@ -15,6 +17,7 @@ from games.base import (
     Game,
     Symmetry,
     cell_of_player,
+    styled,
 )
 
 GAME_ID = 0
@@ -95,7 +98,18 @@ class TicTacToe(Game):
     def illegal_reason(self) -> str:
         return "that cell is taken"
 
-    def render(self, state: np.ndarray, color: bool = False) -> str:
+    def landing_cell(self, state: np.ndarray, action: int) -> int:
+        return action
+
+    def winning_line(self, state: np.ndarray) -> list[int]:
+        if state[STATUS] != LAST_MOVER_WON:
+            return []
+        mover = int(state[STONES]) ^ int(state[OCCUPIED])
+        return sorted({cell for line in LINES if mover & int(line) == int(line)
+                       for cell in range(NUM_CELLS) if (int(line) >> cell) & 1})
+
+    def render(self, state: np.ndarray, color: bool = False, last: int | None = None,
+               line: Sequence[int] = ()) -> str:
         marks = {1: "X", 2: "O"}
         if color:
             marks = {1: "\033[1;31mX\033[0m", 2: "\033[1;33mO\033[0m"}
@@ -105,8 +119,12 @@ class TicTacToe(Game):
             for col in range(SIZE):
                 cell = row * SIZE + col
                 owner = cell_of_player(state, cell)
-                cells.append(marks[owner] if owner else str(cell + 1))
-            rows.append(" " + " | ".join(cells))
+                mark = marks[owner] if owner else str(cell + 1)
+                if color:
+                    cells.append(f" {styled(mark, cell == last, cell in line)} ")
+                else:
+                    cells.append(f"[{mark}]" if cell == last else f" {mark} ")
+            rows.append("|".join(cells))
         return "\n---+---+---\n".join(rows)
 
 

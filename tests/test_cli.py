@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from games import CONNECT4, GAMES
+from games import GAMES
 from zeroplay.names import GAME_NAMES
 
 
@@ -139,20 +139,53 @@ def test_play_handles_garbage_and_illegal_moves():
 
 
 def test_play_reports_a_full_column():
-    result = play("1\n" * 8)
-    assert "not legal here: that column is full" in result.stdout or "Game over" in result.stdout
+    # Column 1 filled by both sides (no four), so the game goes on and 1 must be refused.
+    result = play("1\n2\n", "--position", "111111")
+    assert "1 is not legal here: that column is full" in result.stdout
+    assert "your move (2, 3, 4, 5, 6, 7; or help)" in result.stdout
+    assert result.stdout.count("engine plays") == 1  # after the legal 2
+
+
+def test_undo_recomputes_the_legal_moves():
+    result = zeroplay("play", "--human", "--game", "tictactoe", "--agent", "mcts:50",
+                      "--seed", "0", stdin="5\nundo\n5\n")
+    out = result.stdout
+    assert "took back your last move" in out
+    after_undo = out.split("took back your last move")[1]
+    assert "your move (1, 2, 3, 4, 5, 6, 7, 8, 9; or help)" in after_undo
+    assert "not legal" not in out and out.count("engine plays") == 2
+
+
+def test_play_marks_the_last_move_and_echoes_piped_moves():
+    result = play("4\n")
+    out = result.stdout
+    assert "your move (1, 2, 3, 4, 5, 6, 7; or help): 4\n" in out  # the move read, echoed
+    board_after = out.split("your move (1, 2, 3, 4, 5, 6, 7; or help): 4\n")[1]
+    assert "| . . .[X]. . . |" in board_after.splitlines()[5]  # bottom row, column 4
+    assert "Another game" not in out  # piped input: no offer of another game
+    assert "Evaluations run from -1.00" in out  # the scale, explained once at the start
+    assert "-0.00" not in out
+
+
+def test_a_long_bad_line_is_cut():
+    result = play("x" * 5000 + "\n")
+    line = next(text for text in result.stdout.splitlines()
+                if "is not a move or a command" in text)
+    assert len(line) < 120 and "..." in line
 
 
 def test_play_to_the_end_names_the_winner():
-    # The engine cannot stop a human who plays column 4 forever only if it blunders; instead
-    # play against random and let the engine's opponent be us typing every column in turn.
+    # The human plays every column in turn; the engine wins, and says where its four is.
     moves = "\n".join(str(1 + i % 7) for i in range(200)) + "\n"
     result = zeroplay("play", "--human", "--game", "connect4", "--agent", "mcts:200",
                       "--seed", "1", stdin=moves)
     assert result.returncode == 0
     assert "Game over: the engine wins (player 2)." in result.stdout
-    final_board = result.stdout.split("Game over")[0].rstrip().splitlines()[-8:]
+    final_board = result.stdout.split("winning line:")[0].rstrip().splitlines()[-8:]
     assert final_board[-1].split() == list("1234567")
+    line = result.stdout.split("winning line: ")[1].splitlines()[0].split(", ")
+    assert len(line) >= 4 and all(cell.startswith("column ") for cell in line)
+    assert any("[O]" in row for row in final_board)  # the winning move is marked
 
 
 def test_play_quit_and_human_second():
@@ -171,5 +204,8 @@ def test_arena_json_counts_add_up():
     assert record["wins"] + record["draws"] + record["losses"] == 20
     assert record["score"] == (record["wins"] + 0.5 * record["draws"]) / 20
     assert record["wins"] >= 18
-    assert record["elo_low"] <= record["elo"] <= record["elo_high"]
-    assert CONNECT4.name == "connect4"
+    if record["losses"] + record["draws"]:  # an estimate inside its interval
+        assert record["elo_low"] <= record["elo"] <= record["elo_high"]
+    else:  # a perfect score: a lower bound alone, no estimate or upper bound
+        assert record["elo"] is None and record["elo_high"] is None
+    assert record["elo_low"] > 0  # 18+ wins in 20: clearly stronger

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -347,3 +349,31 @@ def test_sims_option_leaves_an_explicit_mcts_count_alone():
     assert make_agent("mcts:50", CONNECT4, simulations=7).config.simulations == 50
     assert make_agent("mcts", CONNECT4, simulations=7).config.simulations == 7
     assert make_agent("mcts", CONNECT4).config.simulations == 1000
+
+
+@pytest.mark.parametrize(("wins", "draws", "losses"),
+                         [(10, 0, 0), (0, 0, 10), (0, 20, 0), (3, 1, 0), (1, 0, 0), (0, 1, 0),
+                          (457, 15, 28), (5, 0, 5)])
+def test_elo_interval_is_never_zero_width_and_holds_the_estimate(wins, draws, losses):
+    from zeroplay.arena import match_result
+
+    result = match_result(wins, draws, losses)
+    low = -math.inf if result.elo_low is None else result.elo_low
+    high = math.inf if result.elo_high is None else result.elo_high
+    assert low < high  # never zero width
+    if result.elo is None:  # a perfect or zero score: open on that side, finite on the other
+        assert (result.score, result.elo_high) in ((1.0, None),) or \
+            (result.score, result.elo_low) == (0.0, None)
+        assert math.isfinite(low) or math.isfinite(high)
+    else:
+        assert low <= result.elo <= high
+    if draws == 20:  # all draws: centred on 0, and 20 games do not pin it down
+        assert result.elo == 0 and low < -50 and high > 50
+
+
+def test_elo_interval_narrows_with_more_games():
+    from zeroplay.arena import match_result
+
+    few, many = match_result(7, 0, 3), match_result(70, 0, 30)
+    assert few.elo == pytest.approx(many.elo)
+    assert many.elo_high - many.elo_low < (few.elo_high - few.elo_low) / 2

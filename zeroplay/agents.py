@@ -9,6 +9,7 @@ so a searching agent can evaluate all their leaves together.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,8 @@ class Analysis:
     visits: np.ndarray | None = None
     network_policy: np.ndarray | None = None  # the raw network's, before any search
     network_value: float | None = None
+    proven: bool = False  # ``value`` is exact (the solver proved it), not an estimate
+    simulations: int | None = None  # new simulations this search (visits also count reuse)
 
 
 class Agent:
@@ -53,7 +56,9 @@ class Agent:
     def observe(self, slots: np.ndarray, actions: np.ndarray) -> None:
         """Moves ``actions[i]`` were played in games ``slots[i]`` (by either side)."""
 
-    def analyze(self, state: np.ndarray) -> Analysis:
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
+        """The agent's view of ``state``; searching agents report ``progress(fraction)``."""
         raise NotImplementedError
 
 
@@ -66,7 +71,8 @@ class RandomAgent(Agent):
         super().__init__(game)
         self.rng = np.random.default_rng(seed)
 
-    def analyze(self, state: np.ndarray) -> Analysis:
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
         legal = self.game.legal_mask(state)
         actions = np.flatnonzero(legal)
         return Analysis(best=int(self.rng.choice(actions)))
@@ -84,7 +90,8 @@ class PerfectAgent(Agent):
         self.solver = Solver(game)
         self.rng = np.random.default_rng(seed)
 
-    def analyze(self, state: np.ndarray) -> Analysis:
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
         optimal = self.solver.optimal_actions(state)
         policy = np.zeros(self.game.num_actions)
         policy[optimal] = 1.0 / len(optimal)
@@ -92,6 +99,7 @@ class PerfectAgent(Agent):
             best=int(self.rng.choice(optimal)),
             policy=policy,
             value=float(self.solver.value(state)),
+            proven=True,
         )
 
 
@@ -141,15 +149,26 @@ class SearchAgent(Agent):
             self.searcher.advance(int(slot), int(action), child)
             self._roots[slot] = child
 
-    def analyze(self, state: np.ndarray) -> Analysis:
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
+        """Search ``state`` (game slot 0). ``progress(fraction)`` is called as the search
+        goes, when given: the search then runs in chunks of simulations."""
         self._place_roots([0], [state])
-        self.searcher.search(np.array([0]))
+        slot = np.array([0])
+        total = self.config.simulations
+        if progress is None:
+            self.searcher.search(slot)
+        else:
+            chunk = max(1, total // 20)
+            for done in range(0, total, chunk):
+                self.searcher.search(slot, simulations=min(chunk, total - done))
+                progress(min(1.0, (done + chunk) / total))
         visits = self.searcher.visit_counts(0)
         best = self.searcher.choose(0, self.temperature)
         solved = self.searcher.root_solved(0)
         value = self.searcher.value(0) if solved is None else float(solved)
         analysis = Analysis(best=best, policy=visits / max(1, visits.sum()), value=value,
-                            visits=visits)
+                            visits=visits, proven=solved is not None, simulations=total)
         if hasattr(self.evaluator, "policy_value"):
             analysis.network_policy, analysis.network_value = self.evaluator.policy_value(
                 self.game, state)
@@ -172,7 +191,8 @@ class PolicyAgent(Agent):
         self.evaluator = evaluator
         self.name = name
 
-    def analyze(self, state: np.ndarray) -> Analysis:
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
         policy, value = self.evaluator.policy_value(self.game, state)
         return Analysis(best=int(np.argmax(policy)), policy=policy, value=value)
 

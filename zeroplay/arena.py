@@ -10,49 +10,76 @@ import numpy as np
 
 from games import Game
 from zeroplay.agents import Agent
+from zeroplay.stats import wilson_interval
 
 
 @dataclass
 class MatchResult:
-    """Counts from agent A's view, with the Elo difference A - B and its 95% interval."""
+    """Counts from agent A's view, with the Elo difference A - B and its 95% interval.
+
+    ``elo`` is None at a perfect or zero score, where the data give no finite estimate;
+    likewise the bound on the open side (``elo_high`` at a perfect score, ``elo_low`` at
+    zero). The interval is Wilson's on the score (draws count half), mapped to Elo, so it
+    never has zero width and always contains the estimate.
+    """
 
     games: int
     wins: int
     draws: int
     losses: int
     score: float
-    elo: float
-    elo_low: float
-    elo_high: float
+    elo: float | None
+    elo_low: float | None
+    elo_high: float | None
 
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @property
+    def chain_elo(self) -> float:
+        """A finite stand-in for ``elo`` (the score held half a game inside its bounds), for
+        the chained gating Elo of a run."""
+        floor = 0.5 / self.games
+        return _elo(min(max(self.score, floor), 1.0 - floor))
 
-def _elo(score: float) -> float:
+
+def _elo(score: float) -> float | None:
+    if score <= 0.0 or score >= 1.0:
+        return None
     return -400.0 * math.log10(1.0 / score - 1.0)
 
 
 def match_result(wins: int, draws: int, losses: int) -> MatchResult:
-    """Score and Elo with a normal-approximation 95% interval on the mean score.
-
-    A perfect or zero score has no finite Elo: the score is clamped to half a game from the
-    bound, so the figure is a bound, not an estimate.
-    """
+    """Score, Elo and its 95% interval from A's wins, draws and losses."""
     games = wins + draws + losses
+    if games == 0:
+        raise ValueError("a match needs at least one game")
     score = (wins + 0.5 * draws) / games
-    variance = (wins * (1 - score) ** 2 + draws * (0.5 - score) ** 2 + losses * score**2) / games
-    margin = 1.96 * math.sqrt(variance / games)
-    floor = 0.5 / games
+    low, high = wilson_interval(wins + 0.5 * draws, games)
+    return MatchResult(games=games, wins=wins, draws=draws, losses=losses, score=score,
+                       elo=_elo(score), elo_low=_elo(low), elo_high=_elo(high))
 
-    def clamp(s: float) -> float:
-        return min(max(s, floor), 1.0 - floor)
 
-    return MatchResult(
-        games=games, wins=wins, draws=draws, losses=losses, score=score,
-        elo=_elo(clamp(score)), elo_low=_elo(clamp(score - margin)),
-        elo_high=_elo(clamp(score + margin)),
-    )  # fmt: skip
+def _signed(elo: float) -> str:
+    text = f"{elo:+.0f}"
+    return "0" if text in ("+0", "-0") else text
+
+
+def describe_elo(result: MatchResult) -> str:
+    """The Elo difference and its interval in words, open bounds said as such."""
+    if result.elo is not None:
+        return (f"{_signed(result.elo)} (95% interval {_signed(result.elo_low)} to "
+                f"{_signed(result.elo_high)})")
+    if result.score >= 1.0:
+        return (f"above {_signed(result.elo_low)} (95% lower bound; a perfect score in "
+                f"{result.games} games sets no upper bound)")
+    return (f"below {_signed(result.elo_high)} (95% upper bound; a zero score in "
+            f"{result.games} games sets no lower bound)")
+
+
+def plural(count: int, word: str, words: str | None = None) -> str:
+    """``1 draw``, ``2 draws``; ``words`` for an irregular plural."""
+    return f"{count} {word if count == 1 else words or word + 's'}"
 
 
 def random_openings(game: Game, count: int, plies: int, rng: np.random.Generator) -> list[list]:
@@ -83,11 +110,13 @@ def play_match(
     opening_plies: int = 0,
     seed: int = 0,
     on_game_end: Callable[[], None] | None = None,
+    on_moves: Callable[[int], None] | None = None,
 ) -> MatchResult:
     """Play ``num_games`` games of A against B, all at once (agents batch their searches).
 
     Game ``2k`` has A moving first and game ``2k + 1`` has B moving first, both from the same
-    random opening of ``opening_plies`` moves.
+    random opening of ``opening_plies`` moves. ``on_game_end()`` is called as each game
+    ends and ``on_moves(n)`` after each round of moves (n moves, one per live game).
     """
     rng = np.random.default_rng(seed)
     openings = random_openings(game, (num_games + 1) // 2, opening_plies, rng)
@@ -118,6 +147,8 @@ def play_match(
                 states[i] = game.apply(states[i], int(action))
             agent_a.observe(idx, actions)
             agent_b.observe(idx, actions)
+            if on_moves:
+                on_moves(len(slots))
         still = []
         for i in live:
             if game.is_terminal(states[i]):

@@ -52,8 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="play against the engine in the terminal",
         description=(
             "Play a game against an agent in the terminal. Type a move number, or 'undo', "
-            "'hint', 'help', 'quit'. With input piped in, plays the moves given and stops at "
-            "end of input."
+            "'hint', 'help', 'quit'. The last move is marked, in brackets without colour. "
+            "Evaluations run from -1 (lost) to +1 (won) for the side named; +-1.00 marked "
+            "'proven' is a result the search proved. After a game you are offered another "
+            "with colours swapped. With input piped in, plays the moves given (echoing "
+            "each) and stops at end of input."
         ),
     )
     play.add_argument("--human", action="store_true", help="a human plays one side (default)")
@@ -64,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="you move first (default)")
     order.add_argument("--human-second", dest="human_first", action="store_false",
                        help="the engine moves first")
+    play.add_argument("--position", metavar="MOVES",
+                      help="start from the position after these moves (e.g. 4453)")
     play.add_argument("--no-color", action="store_true", help="plain letters, no colours")
 
     arena = commands.add_parser(
@@ -72,7 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Play a match of A against B. Colours alternate every game; each colour-swapped "
             "pair of games starts from its own random opening. Reports A's wins, draws, "
-            "losses, score and the Elo difference with a 95%% interval."
+            "losses, score and the Elo difference with a 95% interval (Wilson's, on the "
+            "score, with draws as half a win; a perfect or zero score bounds it from one "
+            "side only)."
         ),
     )
     arena.add_argument("agent_a", metavar="A", help=f"first agent: {AGENT_HELP}")

@@ -260,7 +260,7 @@ class Run:
         promoted = gate.always_promote or result.score >= gate.threshold
         best_generation = self.state["best_generation"]
         elo = dict(self.state["elo"])
-        elo[str(iteration)] = elo[str(best_generation)] + result.elo
+        elo[str(iteration)] = elo[str(best_generation)] + result.chain_elo
 
         if promoted:
             best_generation = iteration

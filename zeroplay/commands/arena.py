@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from games import get_game
 from zeroplay.agents import make_agent
-from zeroplay.arena import play_match
+from zeroplay.arena import describe_elo, play_match, plural
 
 DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
 
@@ -25,17 +25,24 @@ def run(args: argparse.Namespace) -> int:
     plies = args.opening_moves
     if plies is None:
         plies = DEFAULT_OPENING_PLIES.get(game.name, 0)
+    moves = 0
+
+    def moved(count: int) -> None:  # games played together end late: show moves meanwhile
+        nonlocal moves
+        moves += count
+        bar.set_postfix_str(f"{moves} moves played", refresh=True)
+
     with tqdm(total=args.games, desc=f"{name_a} vs {name_b}", unit="game",
               file=sys.stderr, disable=None) as bar:
         result = play_match(game, agent_a, agent_b, args.games, opening_plies=plies,
-                            seed=args.seed, on_game_end=lambda: bar.update(1))
+                            seed=args.seed, on_game_end=lambda: bar.update(1),
+                            on_moves=moved)
     if args.json:
         print(json.dumps(result.as_dict()))
         return 0
     print(f"{name_a} vs {name_b}, {game.name}, {result.games} games "
           f"(colours alternating, {plies}-move random openings)")
-    print(f"  {name_a}: {result.wins} wins, {result.draws} draws, {result.losses} losses; "
-          f"score {result.score:.3f}")
-    print(f"  Elo difference: {result.elo:+.0f} (95% interval {result.elo_low:+.0f} to "
-          f"{result.elo_high:+.0f})")
+    print(f"  {name_a}: {plural(result.wins, 'win')}, {plural(result.draws, 'draw')}, "
+          f"{plural(result.losses, 'loss', 'losses')}; score {result.score:.3f}")
+    print(f"  Elo difference: {describe_elo(result)}")
     return 0

@@ -10,14 +10,22 @@ import time
 import numpy as np
 
 from games import Game, IllegalMoveError, get_game
-from zeroplay.agents import Agent, make_agent
+from zeroplay.agents import Agent, Analysis, make_agent
+from zeroplay.errors import UserError
+
+EVALUATION_NOTE = (
+    "Evaluations run from -1.00 (lost) through 0.00 (even) to +1.00 (won), for the side "
+    "named; exactly +1.00 or -1.00 with 'proven' means the search proved the result.")
 
 HELP = """Commands:
   {moves}   play that move
   undo    take back your last move (and the engine's reply)
   hint    ask the engine what it would play for you
   help    show this text
-  quit    leave the game"""
+  quit    leave the game
+""" + EVALUATION_NOTE
+
+ECHO_LIMIT = 40  # characters of a bad line repeated back
 
 
 def _use_color(args: argparse.Namespace) -> bool:
@@ -26,64 +34,109 @@ def _use_color(args: argparse.Namespace) -> bool:
     return sys.stdout.isatty()
 
 
+def format_value(value: float, proven: bool) -> str:
+    """A value to two decimals, never ``-0.00``; proven results say so."""
+    text = f"{value:+.2f}"
+    if text in ("+0.00", "-0.00"):
+        text = "0.00"
+    return f"{text} (proven)" if proven else text
+
+
+def short(line: str) -> str:
+    """A user's line for an error message, cut to ``ECHO_LIMIT`` characters."""
+    line = line.strip()
+    return repr(line) if len(line) <= ECHO_LIMIT else repr(line[:ECHO_LIMIT]) + "..."
+
+
 class HumanGame:
-    def __init__(self, game: Game, agent: Agent, human_player: int, color: bool):
+    """One game in the terminal, from ``start`` (a position) to the end or to ``quit``."""
+
+    def __init__(self, game: Game, agent: Agent, human_player: int, color: bool,
+                 start: np.ndarray, interactive: bool):
         self.game = game
         self.agent = agent
         self.human_player = human_player
         self.color = color
+        self.interactive = interactive  # a person at a terminal, not piped input
+        self.start = start
         self.history: list[int] = []
-        self.state = game.initial_state()
+        self.state = start.copy()
+        self.last_cell: int | None = None
 
     def say(self, text: str = "") -> None:
         print(text, flush=True)
 
     def show(self) -> None:
-        self.say(self.game.render(self.state, color=self.color))
+        line = self.game.winning_line(self.state)
+        self.say(self.game.render(self.state, color=self.color, last=self.last_cell,
+                                  line=line))
 
-    def replay(self) -> None:
-        self.state = self.game.initial_state()
-        for action in self.history:
-            self.state = self.game.apply(self.state, action)
-        self.agent.reset(1)
-
-    def engine_move(self) -> None:
-        start = time.perf_counter()
-        analysis = self.agent.analyze(self.state)
-        seconds = time.perf_counter() - start
-        action = analysis.best
+    def play(self, action: int) -> None:
+        self.last_cell = self.game.landing_cell(self.state, action)
         self.agent.observe(np.array([0]), np.array([action]))
         self.state = self.game.apply(self.state, action)
         self.history.append(action)
+
+    def replay(self) -> None:
+        self.state = self.start.copy()
+        self.last_cell = None
+        for action in self.history:
+            self.last_cell = self.game.landing_cell(self.state, action)
+            self.state = self.game.apply(self.state, action)
+        self.agent.reset(1)
+
+    # ---- the engine's turn ------------------------------------------------------------------
+    def think(self) -> Analysis:
+        """The agent's analysis, with a thinking line (and progress) on a terminal."""
+        if not self.interactive:
+            return self.agent.analyze(self.state)
+        print("engine is thinking...", end="", flush=True)
+        started = time.perf_counter()
+
+        def progress(fraction: float) -> None:
+            if time.perf_counter() - started > 0.5:  # long searches show how far they are
+                print(f"\rengine is thinking... {fraction:.0%}", end="", flush=True)
+
+        try:
+            return self.agent.analyze(self.state, progress=progress)
+        finally:
+            print("\r\033[K", end="", flush=True)  # clear the line
+
+    def engine_move(self) -> None:
+        start = time.perf_counter()
+        analysis = self.think()
+        seconds = time.perf_counter() - start
+        self.play(analysis.best)
         details = []
         if analysis.value is not None:
-            details.append(f"evaluation {analysis.value:+.2f} for the engine")
-        if analysis.visits is not None:
-            details.append(f"{int(analysis.visits.sum())} visits")
+            details.append(f"evaluation {format_value(analysis.value, analysis.proven)} "
+                           f"for the engine")
+        if analysis.visits is not None and analysis.simulations is not None:
+            total = int(analysis.visits.sum())
+            reused = total - analysis.simulations
+            details.append(f"{analysis.simulations} simulations"
+                           + (f" + {reused} kept from earlier moves" if reused > 0 else ""))
         details.append(f"{seconds:.2f} s")
-        self.say(f"engine plays {self.game.format_move(action)} ({', '.join(details)})")
+        self.say(f"engine plays {self.game.format_move(analysis.best)} ({', '.join(details)})")
 
-    def game_over(self) -> bool:
-        if not self.game.is_terminal(self.state):
-            return False
-        self.show()
-        winner = self.game.winner(self.state)
-        if winner == 0:
-            self.say("Game over: a draw.")
-        elif winner == self.human_player:
-            self.say(f"Game over: you win (player {winner}).")
-        else:
-            self.say(f"Game over: the engine wins (player {winner}).")
-        return True
+    # ---- the human's turn -------------------------------------------------------------------
+    def read(self, prompt: str) -> str | None:
+        try:
+            line = input(prompt)
+        except EOFError:
+            return None
+        if not self.interactive:
+            print(line.strip()[:ECHO_LIMIT], flush=True)  # a piped transcript reads as a game
+        return line
 
     def human_turn(self) -> bool:
         """Read commands until a move is played; False when the session ends."""
-        legal = self.game.legal_actions(self.state)
-        choices = ", ".join(self.game.format_move(a) for a in legal)
         while True:
-            try:
-                line = input(f"your move ({choices}; or help): ")
-            except EOFError:
+            # Recomputed after every command: undo changes the position.
+            legal = self.game.legal_actions(self.state)
+            choices = ", ".join(self.game.format_move(a) for a in legal)
+            line = self.read(f"your move ({choices}; or help): ")
+            if line is None:
                 self.say("\nend of input: game left unfinished")
                 return False
             command = line.strip().lower()
@@ -100,32 +153,36 @@ class HumanGame:
                     self.show()
                 continue
             if command == "hint":
-                analysis = self.agent.analyze(self.state)
-                hint = f"hint: {self.game.format_move(analysis.best)}"
-                if analysis.value is not None:
-                    hint += f" (evaluation {analysis.value:+.2f} for you)"
-                self.say(hint)
+                self.hint()
                 continue
             try:
                 action = self.game.parse_move(command)
             except IllegalMoveError:
                 if command.isdigit():
-                    self.say(f"there is no move {command}: choose one of {choices}")
+                    self.say(f"there is no move {command[:ECHO_LIMIT]}: choose one of {choices}")
                 else:
-                    self.say(f"{line.strip()!r} is not a move or a command; type help")
+                    self.say(f"{short(line)} is not a move or a command; type help")
                 continue
             if action not in legal:
                 self.say(f"{self.game.format_move(action)} is not legal here: "
                          f"{self.game.illegal_reason}")
                 continue
-            self.agent.observe(np.array([0]), np.array([action]))
-            self.state = self.game.apply(self.state, action)
-            self.history.append(action)
+            self.play(action)
             return True
+
+    def hint(self) -> None:
+        analysis = self.agent.analyze(self.state)
+        hint = f"hint: {self.game.format_move(analysis.best)}"
+        if analysis.value is not None:
+            hint += f" (evaluation {format_value(analysis.value, analysis.proven)} for you)"
+        self.say(hint)
 
     def undo(self) -> bool:
         # Take back moves until it is the human's turn again with one human move removed.
-        human_moves = [i for i in range(len(self.history)) if i % 2 == self.human_player - 1]
+        first_player = self.game.to_move(self.start)
+        human_moves = [i for i in range(len(self.history))
+                       if (first_player if i % 2 == 0 else 3 - first_player)
+                       == self.human_player]
         if not human_moves:
             self.say("nothing to undo")
             return False
@@ -134,12 +191,31 @@ class HumanGame:
         self.say("took back your last move")
         return True
 
-    def run(self) -> None:
+    # ---- the game ---------------------------------------------------------------------------
+    def game_over(self) -> bool:
+        if not self.game.is_terminal(self.state):
+            return False
+        self.show()
+        winner = self.game.winner(self.state)
+        line = self.game.winning_line(self.state)
+        if line and not self.color:
+            cells = ", ".join(self.game.format_cell(cell) for cell in line)
+            self.say(f"winning line: {cells}")
+        if winner == 0:
+            self.say("Game over: a draw.")
+        elif winner == self.human_player:
+            self.say(f"Game over: you win (player {winner}).")
+        else:
+            self.say(f"Game over: the engine wins (player {winner}).")
+        return True
+
+    def run(self) -> bool:
+        """Play to the end; False when the human left (quit or end of input)."""
         self.show()
         while not self.game_over():
             if self.game.to_move(self.state) == self.human_player:
                 if not self.human_turn():
-                    return
+                    return False
                 if self.game.is_terminal(self.state):
                     continue
                 self.show()
@@ -147,18 +223,44 @@ class HumanGame:
                 self.engine_move()
                 if not self.game.is_terminal(self.state):
                     self.show()
+        return True
+
+
+def _start_position(game: Game, moves: str | None) -> np.ndarray:
+    if not moves:
+        return game.initial_state()
+    try:
+        state, _ = game.play_sequence(moves)
+    except IllegalMoveError as error:
+        raise UserError(f"--position {short(moves)}: {error}") from None
+    if game.is_terminal(state):
+        raise UserError(f"--position {short(moves)}: the game is already over")
+    return state
 
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
     agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims,
                        rollout_weight=args.rollout_weight)
+    start = _start_position(game, args.position)
     human = 1 if args.human_first else 2
-    print(f"{game.name}: you are player {human} ({'X' if human == 1 else 'O'}), "
-          f"the engine is {agent.name}. Type help for commands.", flush=True)
+    interactive = sys.stdin.isatty()
+    color = _use_color(args)
     try:
-        HumanGame(game, agent, human, _use_color(args)).run()
+        while True:
+            print(f"{game.name}: you are player {human} ({'X' if human == 1 else 'O'}), "
+                  f"the engine is {agent.name}. Type help for commands.", flush=True)
+            print(EVALUATION_NOTE, flush=True)
+            agent.reset(1)
+            finished = HumanGame(game, agent, human, color, start, interactive).run()
+            if not (finished and interactive):
+                return 0
+            again = input("Another game, colours swapped? [y/N] ").strip().lower()
+            if again not in ("y", "yes"):
+                return 0
+            human = 3 - human
     except KeyboardInterrupt:
         print("\ninterrupted: game left unfinished", flush=True)
         return 130
-    return 0
+    except EOFError:
+        return 0
