@@ -1,21 +1,44 @@
-"""Game rules. Each game is one module exposing a ``Game`` and compiled rule functions."""
+"""Game rules. Each game is one module exposing its compiled rules and a ``GAME``; the
+modules are listed in ``games/registry.py``.
+
+The game modules (and numba) load on first use of ``GAMES``, ``get_game`` or a game's name
+here, so that ``games.registry`` can be read without them.
+"""
 
 from __future__ import annotations
 
-from games.base import STATE_SIZE, Game, IllegalMoveError, Symmetry
-from games.connect4 import CONNECT4
-from games.tictactoe import TICTACTOE
+import importlib
+from typing import Any
 
-GAMES: dict[str, Game] = {g.name: g for g in (TICTACTOE, CONNECT4)}
+from games.base import STATE_SIZE, AgentDefaults, Game, IllegalMoveError, Rules, Symmetry
+from games.registry import GAME_MODULES
+
+_LOADED: dict[str, Game] = {}
+
+
+def _games() -> dict[str, Game]:
+    if not _LOADED:
+        for name in GAME_MODULES:
+            _LOADED[name] = importlib.import_module(f"games.{name}").GAME
+    return _LOADED
 
 
 def get_game(name: str) -> Game:
     """The game called ``name``; ``ValueError`` listing the known games otherwise."""
     try:
-        return GAMES[name]
+        return _games()[name]
     except KeyError:
-        known = ", ".join(sorted(GAMES))
+        known = ", ".join(sorted(_games()))
         raise ValueError(f"unknown game {name!r} (known: {known})") from None
 
 
-__all__ = ["GAMES", "STATE_SIZE", "Game", "IllegalMoveError", "Symmetry", "get_game"]
+def __getattr__(name: str) -> Any:
+    if name == "GAMES":
+        return _games()
+    if name in ("CONNECT4", "TICTACTOE"):  # shorthands for the two built-in games
+        return get_game(name.lower())
+    raise AttributeError(f"module 'games' has no attribute {name!r}")
+
+
+__all__ = ["CONNECT4", "GAMES", "STATE_SIZE", "TICTACTOE", "AgentDefaults", "Game",
+           "IllegalMoveError", "Rules", "Symmetry", "get_game"]

@@ -9,15 +9,18 @@ the game:
 * ``PLY``: moves played so far (player 1 moves when it is even)
 * ``STATUS``: ``ONGOING``, ``LAST_MOVER_WON`` or ``DRAW``
 
-The hot rule functions live in compiled form in each game's module and are reached from
-compiled code through ``games.dispatch`` (integer dispatch keeps numba's cache working).
-``Game`` below is the Python-side description: shapes, symmetries, notation and rendering.
+The hot rule functions live in compiled form in each game's module (``Rules``) and are
+reached from compiled code through ``games.dispatch`` (integer dispatch keeps numba's cache
+working). ``Game`` below is the Python-side description: shapes, symmetries, notation,
+rendering, and the defaults that training and agents start from. A game is one module that
+defines both; ``games/registry.py`` lists the modules.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +52,26 @@ class Symmetry:
 
 
 @dataclass(frozen=True)
+class Rules:
+    """A game's compiled rule functions (``@njit(cache=True, inline="always")``), callable
+    from Python as well as from the compiled dispatch."""
+
+    legal_mask: Callable  # (state, out bool[num_actions]) -> number of legal moves
+    is_legal: Callable  # (state, action) -> bool
+    apply_action: Callable  # (state, action) -> None, in place
+    encode: Callable  # (state, planes float32[num_planes, rows, cols]) -> None
+
+
+@dataclass(frozen=True)
+class AgentDefaults:
+    """How agents play the game unless told otherwise."""
+
+    simulations: int = 200  # a checkpoint agent's simulations a move
+    rollout_weight: float = 0.0  # share of random playouts in a checkpoint agent's values
+    opening_moves: int = 0  # random moves that open each pair of arena games
+
+
+@dataclass(frozen=True)
 class Game:
     """Static description of a game plus thin Python wrappers around its compiled rules."""
 
@@ -60,6 +83,11 @@ class Game:
     max_game_length: int
     typical_legal_moves: float  # sets the default Dirichlet alpha (10 / this)
     symmetries: tuple[Symmetry, ...] = field(repr=False)
+    rules: Rules = field(repr=False)
+    # The run configuration a ``zeroplay selfplay`` starts from, as TOML-shaped data
+    # (sections and keys of ``zeroplay.runconfig.RunConfig``; the rest keep its defaults).
+    run_defaults: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    agent_defaults: AgentDefaults = field(repr=False, default_factory=AgentDefaults)
 
     # ---- state -------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -85,11 +113,9 @@ class Game:
         return -1.0 if state[STATUS] == LAST_MOVER_WON else 0.0
 
     def legal_mask(self, state: np.ndarray) -> np.ndarray:
-        from games import dispatch
-
         mask = np.zeros(self.num_actions, dtype=np.bool_)
         if state[STATUS] == ONGOING:  # a finished game has no legal moves
-            dispatch.legal_mask(self.game_id, state, mask)
+            self.rules.legal_mask(state, mask)
         return mask
 
     def legal_actions(self, state: np.ndarray) -> list[int]:
@@ -97,22 +123,18 @@ class Game:
 
     def apply(self, state: np.ndarray, action: int) -> np.ndarray:
         """A new state with ``action`` played; the caller's state is left unchanged."""
-        from games import dispatch
-
         if state[STATUS] != ONGOING:
             raise IllegalMoveError("the game is already over")
-        if not 0 <= action < self.num_actions or not self.legal_mask(state)[action]:
+        if not 0 <= action < self.num_actions or not self.rules.is_legal(state, action):
             raise IllegalMoveError(f"illegal move {self.format_move(action)}")
         child = state.copy()
-        dispatch.apply_action(self.game_id, child, action)
+        self.rules.apply_action(child, action)
         return child
 
     def encode(self, state: np.ndarray) -> np.ndarray:
         """Network input planes ``(num_planes, rows, cols)`` from the side to move's view."""
-        from games import dispatch
-
         planes = np.zeros((self.num_planes, *self.board_shape), dtype=np.float32)
-        dispatch.encode(self.game_id, state, planes)
+        self.rules.encode(state, planes)
         return planes
 
     # ---- symmetries ---------------------------------------------------------------------
@@ -143,32 +165,25 @@ class Game:
 
         Raises ``IllegalMoveError`` naming the first offending move and its (0-based) index.
         """
-        from games import dispatch
-
         if self.num_actions > 9:
             raise NotImplementedError("single-character notation needs at most 9 actions")
         moves = moves.strip()
         highest = str(self.num_actions)
-        # Play up to the first character outside the notation; report whichever offence
-        # comes first.
-        bad_char = next((i for i, c in enumerate(moves) if not "1" <= c <= highest), None)
-        playable = moves if bad_char is None else moves[:bad_char]
-        actions = np.frombuffer(playable.encode("ascii"), dtype=np.uint8).astype(np.int64) - 49
         state = self.initial_state()
-        outcome, index = dispatch.play_actions(self.game_id, state, actions)
-        if outcome != dispatch.PLAYED:
-            char = moves[index]
-            reason = "the game is already over" if outcome == dispatch.GAME_OVER else (
-                self.illegal_reason
-            )
-            raise IllegalMoveError(f"move {index + 1} ({char!r}): {reason}", index, char)
-        if bad_char is not None:
-            char = moves[bad_char]
-            raise IllegalMoveError(
-                f"move {bad_char + 1} ({char!r}): not a move, expected 1-{highest}",
-                bad_char, char,
-            )
-        return state, actions.tolist()
+        actions: list[int] = []
+        for index, char in enumerate(moves):
+            if not "1" <= char <= highest:
+                raise IllegalMoveError(
+                    f"move {index + 1} ({char!r}): not a move, expected 1-{highest}",
+                    index, char)
+            action = ord(char) - ord("1")
+            if state[STATUS] != ONGOING or not self.rules.is_legal(state, action):
+                reason = ("the game is already over" if state[STATUS] != ONGOING
+                          else self.illegal_reason)
+                raise IllegalMoveError(f"move {index + 1} ({char!r}): {reason}", index, char)
+            self.rules.apply_action(state, action)
+            actions.append(action)
+        return state, actions
 
     def format_sequence(self, actions: list[int]) -> str:
         return "".join(self.format_move(a) for a in actions)

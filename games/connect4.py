@@ -19,7 +19,9 @@ from games.base import (
     PLY,
     STATUS,
     STONES,
+    AgentDefaults,
     Game,
+    Rules,
     Symmetry,
     cell_of_player,
     spaced_row,
@@ -147,7 +149,23 @@ class ConnectFour(Game):
         return "\n".join(rows)
 
 
-CONNECT4 = ConnectFour(
+# The configuration ``zeroplay selfplay --game connect4`` starts from (README: the settings
+# table). 200 iterations take about 100 minutes on a 2-core CPU in bfloat16; the learning
+# rate reaches its floor at about the last one.
+RUN_DEFAULTS = {
+    "iterations": 200,
+    # 4x48 rather than 5x64: 2.3x the positions a second on a 2-core CPU, and self-play is
+    # inference-bound.
+    "network": {"blocks": 4, "channels": 48, "value_hidden": 48},
+    "selfplay": {"games_per_iteration": 128, "simulations": 160, "temperature_moves": 10},
+    "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
+                 "learning_rate_decay": 0.985, "window_generations": 8,
+                 "value_target_search_weight": 0.5},
+    "gating": {"games": 30, "simulations": 80, "threshold": 0.55, "opening_moves": 2},
+    "evaluation": {"opponent": "mcts:1000", "games": 20, "simulations": 200, "every": 5},
+}
+
+CONNECT4 = GAME = ConnectFour(
     name="connect4",
     game_id=GAME_ID,
     num_actions=WIDTH,
@@ -156,4 +174,8 @@ CONNECT4 = ConnectFour(
     typical_legal_moves=7.0,
     max_game_length=WIDTH * HEIGHT,
     symmetries=(Symmetry("identity", np.arange(HEIGHT * WIDTH), np.arange(WIDTH)), _mirror()),
+    rules=Rules(legal_mask, is_legal, apply_action, encode),
+    run_defaults=RUN_DEFAULTS,
+    # 800 simulations and half the leaf value from playouts: README, "Shipped checkpoints".
+    agent_defaults=AgentDefaults(simulations=800, rollout_weight=0.5, opening_moves=2),
 )

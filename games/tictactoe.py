@@ -14,7 +14,9 @@ from games.base import (
     PLY,
     STATUS,
     STONES,
+    AgentDefaults,
     Game,
+    Rules,
     Symmetry,
     cell_of_player,
     styled,
@@ -128,7 +130,19 @@ class TicTacToe(Game):
         return "\n---+---+---\n".join(rows)
 
 
-TICTACTOE = TicTacToe(
+# The configuration ``zeroplay selfplay --game tictactoe`` starts from (README: the settings
+# table); it reaches perfect play in about 2 minutes on a 2-core CPU.
+RUN_DEFAULTS = {
+    "iterations": 60,
+    "network": {"blocks": 2, "channels": 32, "value_hidden": 32},
+    "selfplay": {"games_per_iteration": 128, "simulations": 64, "temperature_moves": 9,
+                 "random_move_fraction": 0.3},
+    "training": {"batch_size": 128, "steps_per_iteration": 150, "learning_rate_decay": 0.95,
+                 "window_generations": 6},
+    "gating": {"games": 20, "simulations": 64, "always_promote": True, "opening_moves": 0},
+}
+
+TICTACTOE = GAME = TicTacToe(
     name="tictactoe",
     game_id=GAME_ID,
     num_actions=NUM_CELLS,
@@ -137,4 +151,7 @@ TICTACTOE = TicTacToe(
     typical_legal_moves=5.0,
     max_game_length=NUM_CELLS,
     symmetries=_symmetries(),
+    rules=Rules(legal_mask, is_legal, apply_action, encode),
+    run_defaults=RUN_DEFAULTS,
+    agent_defaults=AgentDefaults(simulations=200, rollout_weight=0.0, opening_moves=0),
 )

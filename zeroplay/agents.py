@@ -197,18 +197,6 @@ class PolicyAgent(Agent):
         return Analysis(best=int(np.argmax(policy)), policy=policy, value=value)
 
 
-# Simulations a move for checkpoint agents without --sims. Connect Four: the first shipped
-# network scored 0.765 against mcts:1000 at 200, 0.835 at 800 and 0.84 at 1600 (100 games
-# each); 800 keeps a move well under a second.
-DEFAULT_NETWORK_SIMULATIONS = {"tictactoe": 200, "connect4": 800}
-# Share of the leaf value taken from random playouts (MixedEvaluator) without
-# --rollout-weight. Tuned on the previous Connect Four network (two-stage), at 800
-# simulations against mcts:1000 (100 games each, seeds 0, 1, 2): alone 0.845, 0.835; weight
-# 0.5 with 4 playouts 0.91, 0.885, 0.90. In a first trial (seeds 0, 1) weight 0.7 did worse
-# than 0.5 (0.905 and 0.86 against 0.92 and 0.91), as did c_puct 2.5 (0.88, 0.895); 8
-# playouts or 1600 simulations did no better. The shipped network (from scratch, stronger
-# alone) gains little from it: seed 0, alone 0.895 (89-1-10), weight 0.5 0.905 (89-3-8).
-DEFAULT_ROLLOUT_WEIGHT = {"tictactoe": 0.0, "connect4": 0.5}
 ROLLOUTS_PER_LEAF = 4
 NETWORK_MIN_BATCH = 8
 
@@ -231,9 +219,8 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     name = f"{Path(path).name}"
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
-    sims = simulations or DEFAULT_NETWORK_SIMULATIONS.get(game.name, 200)
-    weight = DEFAULT_ROLLOUT_WEIGHT.get(game.name, 0.0) if rollout_weight is None \
-        else rollout_weight
+    sims = simulations or game.agent_defaults.simulations
+    weight = game.agent_defaults.rollout_weight if rollout_weight is None else rollout_weight
     if weight > 0:
         evaluator = MixedEvaluator(evaluator, weight, ROLLOUTS_PER_LEAF, seed or 0)
         name += f" ({sims} sims, rollout weight {weight:g})"

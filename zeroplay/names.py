@@ -1,6 +1,8 @@
-"""Names the CLI shows before any heavy module loads (kept in step with games.GAMES by tests)."""
+"""Names the CLI shows before any heavy module loads (numba, torch)."""
 
-GAME_NAMES = ("tictactoe", "connect4")
+from games.registry import GAME_MODULES
+
+GAME_NAMES = GAME_MODULES  # a game's name is its module's
 AGENT_HELP = (
     "random | mcts:N (rollout MCTS, N simulations a move) | perfect (tic-tac-toe) | "
     "a checkpoint file (network + search; --sims 0 for the raw policy)"

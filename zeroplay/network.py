@@ -27,14 +27,6 @@ class NetworkConfig:
         return asdict(self)
 
 
-DEFAULT_NETWORKS = {
-    "tictactoe": NetworkConfig(blocks=2, channels=32, value_hidden=32),
-    # 4x48 rather than 5x64: 2.3x the positions a second on this 2-core CPU (9,300 vs 4,000
-    # network evaluations a second, batch 128), and self-play is inference-bound.
-    "connect4": NetworkConfig(blocks=4, channels=48, value_hidden=48),
-}
-
-
 class ResidualBlock(nn.Module):
     def __init__(self, channels: int):
         super().__init__()

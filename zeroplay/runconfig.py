@@ -8,7 +8,7 @@ from pathlib import Path
 
 from zeroplay.config import SettingError, check_ranges, setting
 from zeroplay.errors import UserError
-from zeroplay.network import DEFAULT_NETWORKS, NetworkConfig
+from zeroplay.network import NetworkConfig
 
 
 @dataclass(frozen=True)
@@ -77,32 +77,11 @@ class RunConfig:
 
 
 def default_config(game: str) -> RunConfig:
-    """The committed default configuration for ``game``."""
-    if game == "tictactoe":
-        return RunConfig(
-            game=game,
-            iterations=60,
-            network=DEFAULT_NETWORKS[game],
-            selfplay=SelfPlayConfig(games_per_iteration=128, simulations=64,
-                                    temperature_moves=9, random_move_fraction=0.3),
-            training=TrainingConfig(batch_size=128, steps_per_iteration=150,
-                                    learning_rate_decay=0.95, window_generations=6),
-            gating=GatingConfig(games=20, simulations=64, always_promote=True,
-                                opening_moves=0),
-        )  # fmt: skip
-    return RunConfig(
-        game=game,
-        # 200 iterations: about 100 minutes here in bfloat16; the learning rate reaches its
-        # floor (1e-4) at about the last one.
-        iterations=200,
-        network=DEFAULT_NETWORKS[game],
-        selfplay=SelfPlayConfig(games_per_iteration=128, simulations=160, temperature_moves=10),
-        training=TrainingConfig(batch_size=256, steps_per_iteration=120, learning_rate=2e-3,
-                                learning_rate_decay=0.985, window_generations=8,
-                                value_target_search_weight=0.5),
-        gating=GatingConfig(games=30, simulations=80, threshold=0.55, opening_moves=2),
-        evaluation=EvaluationConfig(opponent="mcts:1000", games=20, simulations=200, every=5),
-    )
+    """The committed default configuration for ``game``: the dataclasses' defaults under the
+    game's own ``run_defaults`` (declared in its module)."""
+    from games import get_game
+
+    return _apply(RunConfig(game=game), dict(get_game(game).run_defaults), "the defaults")
 
 
 SECTIONS = {"network": NetworkConfig, "selfplay": SelfPlayConfig,
@@ -122,7 +101,7 @@ def to_toml(config: RunConfig) -> str:
             return f'"{v}"'
         return repr(v)
 
-    lines = ["# zeroplay run configuration (see README: 'Run directory')"]
+    lines = ["# zeroplay run configuration (see README: 'Training: the run directory')"]
     for f in fields(config):
         v = getattr(config, f.name)
         if not is_dataclass(v):
@@ -151,16 +130,11 @@ def _typed(cls, data: dict, where: str):
     return out
 
 
-def from_toml(text: str, game: str) -> RunConfig:
-    """A configuration from TOML; unspecified settings take the game's defaults."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"not valid TOML: {error}") from None
-    base = default_config(data.get("game", game))
-    if data.get("game", game) != game:
-        raise ConfigError(f"the configuration is for {data['game']}, not {game}")
-    changes = {}
+def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
+    """``base`` with the settings in ``data`` (TOML-shaped: top-level keys and sections),
+    each checked for its name and type."""
+    data = dict(data)
+    changes: dict = {}
     for name, cls in SECTIONS.items():
         section = data.pop(name, {})
         if not isinstance(section, dict):
@@ -174,8 +148,19 @@ def from_toml(text: str, game: str) -> RunConfig:
             changes[key] = v
     data.pop("game", None)
     if data:
-        raise ConfigError(f"unknown setting {next(iter(data))!r}")
-    return validate(replace(base, **changes))
+        raise ConfigError(f"{where}: unknown setting {next(iter(data))!r}")
+    return replace(base, **changes)
+
+
+def from_toml(text: str, game: str) -> RunConfig:
+    """A configuration from TOML; unspecified settings take the game's defaults."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"not valid TOML: {error}") from None
+    if data.get("game", game) != game:
+        raise ConfigError(f"the configuration is for {data['game']}, not {game}")
+    return validate(_apply(default_config(game), data, "configuration"))
 
 
 def validate(config: RunConfig) -> RunConfig:

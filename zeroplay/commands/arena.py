@@ -12,8 +12,6 @@ from games import get_game
 from zeroplay.agents import make_agent
 from zeroplay.arena import describe_elo, play_match, plural
 
-DEFAULT_OPENING_PLIES = {"connect4": 2, "tictactoe": 0}
-
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
@@ -24,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     name_a, name_b = agent_a.name, agent_b.name
     plies = args.opening_moves
     if plies is None:
-        plies = DEFAULT_OPENING_PLIES.get(game.name, 0)
+        plies = game.agent_defaults.opening_moves
     moves = 0
 
     def moved(count: int) -> None:  # games played together end late: show moves meanwhile

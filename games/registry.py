@@ -1,0 +1,8 @@
+"""The games zeroplay knows, one line each: the module ``games/<name>.py`` that defines the
+game (its compiled rules and its ``GAME``). Importing this file loads nothing else, so the
+command line can list the games before numba starts.
+
+After adding a line, run ``python -m games.make_dispatch`` (the tests say so if you forget).
+"""
+
+GAME_MODULES: tuple[str, ...] = ("tictactoe", "connect4")
