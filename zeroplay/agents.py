@@ -233,9 +233,16 @@ def network_agent(path: str, game: Game, seed: int | None = None,
 
 
 def default_agent_spec(game: Game) -> str:
-    """The shipped checkpoint for ``game`` when there is one, else rollout MCTS."""
-    shipped = Path(__file__).resolve().parent.parent / "checkpoints" / f"{game.name}.pt"
-    return str(shipped) if shipped.is_file() else "mcts:1000"
+    """The shipped checkpoint for ``game``; ``AgentSpecError`` when this install lacks it
+    (never a silent stand-in)."""
+    from checkpoints import shipped_checkpoint
+
+    path = shipped_checkpoint(game.name)
+    if path is None:
+        raise AgentSpecError(
+            f"no shipped {game.name} network in this install (checkpoints/{game.name}.pt); "
+            f"name an agent with --agent, e.g. mcts:1000")
+    return str(path)
 
 
 def make_agent(

@@ -71,6 +71,17 @@ def _interrupts_deferred():
         raise KeyboardInterrupt
 
 
+def _without_negative_zero(value):
+    """``value`` with every -0.0 made 0.0 (adding +0.0 does that and nothing else)."""
+    if isinstance(value, float):
+        return value + 0.0
+    if isinstance(value, dict):
+        return {key: _without_negative_zero(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_without_negative_zero(v) for v in value]
+    return value
+
+
 def _write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, lambda handle: handle.write(text.encode()))
 
@@ -321,7 +332,7 @@ class Run:
         _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
         self.metrics.append(record)
         _write_text(self.folder / "metrics.jsonl",
-                    "".join(json.dumps(m) + "\n" for m in self.metrics))
+                    "".join(json.dumps(_without_negative_zero(m)) + "\n" for m in self.metrics))
         self.state = {"iteration": iteration, "best_generation": record["best_generation"],
                       "training_step": record["training_steps"], "elo": elo}
         _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -56,6 +58,26 @@ def check_tree_fits(num_trees: int, simulations: int, num_actions: int, reuse: b
         f"at most {largest:,} fit")
 
 
+_announced = False
+
+
+def announce_first_compile() -> None:
+    """On a terminal, say once that the search engine is being compiled: the first search
+    of a fresh install takes tens of seconds with nothing else to show for it."""
+    global _announced
+    if _announced or not sys.stderr.isatty():
+        return
+    _announced = True
+    try:
+        cached = all(Path(kernel._cache._cache_file._index_path).exists()
+                     for kernel in (search.select_leaves, search.run_compiled))
+    except AttributeError:  # numba's cache layout changed: say nothing rather than guess
+        return
+    if not cached:
+        print("compiling the search engine (once: later runs load it from the cache)...",
+              file=sys.stderr, flush=True)
+
+
 class Searcher:
     """Runs batched PUCT searches over ``num_trees`` game slots with one evaluator.
 
@@ -77,6 +99,7 @@ class Searcher:
         self.params = config.params(game.typical_legal_moves)
         capacity = tree.capacity_for(config.simulations, game.num_actions, config.reuse_tree)
         check_tree_fits(num_trees, config.simulations, game.num_actions, config.reuse_tree)
+        announce_first_compile()
         self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
         batch = num_trees * max(1, config.leaves_per_tree) + max(1, config.min_batch_leaves)
         self.leaves = search.make_leaf_buffer(

@@ -1,0 +1,67 @@
+"""The project as a user installs it: a wheel, installed apart from the source tree, run from
+another directory, finds its shipped networks (and says so in one line when one is gone)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    """The wheel of this tree, installed (without its dependencies) into a folder of its own."""
+    work = tmp_path_factory.mktemp("wheel")
+    # Built from a copy: a build/ folder left in the tree would leak stale files into it.
+    source = work / "source"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv*", "build", "*.egg-info", "__pycache__", "runs", ".*_cache"))
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
+                            str(work), str(source)], capture_output=True, text=True,
+                           timeout=300)
+    if build.returncode != 0:
+        pytest.skip(f"no wheel could be built here: {build.stderr.strip()[-200:]}")
+    wheel = next(work.glob("zeroplay-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "checkpoints/connect4.pt" in names and "checkpoints/tictactoe.pt" in names
+    site = work / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
+                    str(site), str(wheel)], check=True, capture_output=True, timeout=300)
+    return site
+
+
+def run_installed(site: Path, cwd: Path, *args: str,
+                  stdin: str = "") -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    return subprocess.run([sys.executable, *args], cwd=cwd, env=env, input=stdin,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_an_installed_wheel_plays_its_shipped_network(installed, tmp_path):
+    where = run_installed(installed, tmp_path, "-c",
+                          "import zeroplay, checkpoints; print(zeroplay.__file__); "
+                          "print(checkpoints.shipped_checkpoint('connect4'))")
+    module, checkpoint = where.stdout.split()
+    assert module.startswith(str(installed)) and checkpoint.startswith(str(installed))
+    result = run_installed(installed, tmp_path, "-m", "zeroplay", "play", "--human", "--game",
+                           "connect4", "--sims", "0", stdin="quit\n")
+    assert result.returncode == 0, result.stderr
+    assert "the engine is connect4.pt (raw policy)" in result.stdout
+
+
+def test_a_missing_shipped_network_is_said_in_one_line(installed, tmp_path):
+    site = tmp_path / "site"
+    subprocess.run(["cp", "-r", str(installed), str(site)], check=True)
+    (site / "checkpoints" / "connect4.pt").unlink()
+    result = run_installed(site, tmp_path, "-m", "zeroplay", "play", "--human", "--game",
+                           "connect4", stdin="quit\n")
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "no shipped connect4 network" in result.stderr and "Traceback" not in result.stderr
