@@ -491,3 +491,20 @@ def test_rollout_weight_reaches_checkpoint_agents(tmp_path):
                    "--rollout-weight", "1.5", input="4\n")
     assert bad.returncode == 2 and "expected a number from 0 to 1" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) <= 2 and "Traceback" not in bad.stderr
+
+
+def test_the_iteration_line_fits_a_terminal_and_shows_progress():
+    from zeroplay.run import summary_line
+
+    record = {
+        "iteration": 134, "promoted": False, "best_generation": 131,
+        "policy_loss": 1.23456, "value_loss": 0.45678,
+        "selfplay": {"positions": 12345, "positions_per_second": 1234.5},
+        "arena": {"wins": 12, "draws": 3, "losses": 15},
+        "evaluation": {"opponent": "mcts:1000", "score": 0.825},
+        "ground_truth": {"mistake_rate": 0.0412},
+    }
+    line = summary_line(record, 200, elapsed=2 * 3600 + 65, eta=3599)
+    assert len(line) <= 120, line
+    assert line.startswith("iter 134/200") and "kept 131" in line
+    assert "2h01m" in line and "ETA 59m59s" in line and "optimal 95.9%" in line

@@ -122,6 +122,7 @@ class Run:
         self.state = {"iteration": 0, "best_generation": 0, "training_step": 0,
                       "elo": {"0": 0.0}}
         self.metrics: list[dict] = []
+        self._target: int | None = None  # the iteration run() goes to, for progress bars
         self.buffer: Samples | None = None
         self.buffer_generation = np.zeros(0, dtype=np.int32)
         # Built now so that a bad opponent spec fails before any training.
@@ -179,6 +180,9 @@ class Run:
         if not self.quiet:
             tqdm.write(text)
 
+    def _label(self, iteration: int) -> str:
+        return f"iter {iteration}/{self._target}" if self._target else f"iter {iteration}"
+
     def _bar(self, total: int, desc: str):
         return tqdm(total=total, desc=desc, leave=False, disable=self.quiet or None,
                     unit="", dynamic_ncols=True)
@@ -211,11 +215,12 @@ class Run:
         rng = np.random.default_rng(seed)
         latest, best = self._latest_and_best()
         started = time.perf_counter()
+        label = self._label(iteration)
 
         # 1. self-play with the best network
         _reached("selfplay", iteration)
         evaluator = NetworkEvaluator(best, self.device, self.precision)
-        with self._bar(cfg.selfplay.games_per_iteration, f"iter {iteration} self-play") as bar:
+        with self._bar(cfg.selfplay.games_per_iteration, f"{label} self-play") as bar:
             samples, play_stats = play_games(self.game, evaluator, cfg.selfplay, seed,
                                              on_game_end=lambda: bar.update(1))
 
@@ -238,7 +243,7 @@ class Run:
                                                  weights_only=True))
         train_start = time.perf_counter()
         _reached("training", iteration)
-        with self._bar(cfg.training.steps_per_iteration, f"iter {iteration} training") as bar:
+        with self._bar(cfg.training.steps_per_iteration, f"{label} training") as bar:
             train_stats = train(latest, optimizer, self.game, self.buffer, cfg.training,
                                 iteration, rng, on_step=lambda: bar.update(1),
                                 dtype=self.dtype)
@@ -249,7 +254,7 @@ class Run:
         arena_start = time.perf_counter()
         _reached("gating", iteration)
         gate = cfg.gating
-        with self._bar(gate.games, f"iter {iteration} arena") as bar:
+        with self._bar(gate.games, f"{label} arena") as bar:
             result = play_match(
                 self.game,
                 gating_agent(self.game, latest, gate.simulations, seed, self.precision),
@@ -260,7 +265,7 @@ class Run:
         evaluation = None
         ev = cfg.evaluation
         if self.reference is not None and ev.games > 0 and iteration % ev.every == 0:
-            with self._bar(ev.games, f"iter {iteration} vs {ev.opponent}") as bar:
+            with self._bar(ev.games, f"{label} vs {ev.opponent}") as bar:
                 evaluation = play_match(
                     self.game,
                     gating_agent(self.game, latest, ev.simulations, cfg.seed, self.precision),
@@ -302,18 +307,6 @@ class Run:
         }
         with _interrupts_deferred():
             self._save(record, latest, optimizer, elo)
-        self._log(
-            f"iter {iteration:3d}  games {play_stats.games} ({play_stats.games_per_second:.1f}/s)"
-            f"  positions {play_stats.positions} ({play_stats.positions_per_second:.0f}/s)"
-            f"  loss p {train_stats.policy_loss:.3f} v {train_stats.value_loss:.3f}"
-            f"  entropy {train_stats.policy_entropy:.2f}"
-            f"  arena {result.wins}-{result.draws}-{result.losses} ({result.score:.2f})"
-            f"  {'promoted' if promoted else 'kept best'} gen {best_generation}"
-            f"  elo {elo[str(iteration)]:+.0f}"
-            + (f"  vs {ev.opponent} {evaluation.wins}-{evaluation.draws}-{evaluation.losses}"
-               f" ({evaluation.score:.2f})" if evaluation else "")
-            + f"  {record['seconds']['total']:.0f}s"
-        )
         return record
 
     def _save(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
@@ -338,5 +331,38 @@ class Run:
         _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
 
     def run(self, iterations: int) -> None:
+        """Iterate until the run has ``iterations``, one summary line after each."""
+        started, first = time.perf_counter(), self.iteration
+        self._target = iterations
         while self.iteration < iterations:
-            self.step()
+            record = self.step()
+            elapsed = time.perf_counter() - started
+            eta = elapsed / (self.iteration - first) * (iterations - self.iteration)
+            self._log(summary_line(record, iterations, elapsed, eta))
+
+
+def _duration(seconds: float) -> str:
+    minutes, seconds = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{seconds:02d}s"
+
+
+def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
+    """One iteration in under 120 characters: progress, data, losses, gating, strength,
+    time."""
+    play, arena = record["selfplay"], record["arena"]
+    parts = [
+        f"iter {record['iteration']}/{target}",
+        f"{play['positions_per_second']:.0f} pos/s",
+        f"loss {record['policy_loss']:.3f}/{record['value_loss']:.3f}",  # policy/value
+        f"arena {arena['wins']}-{arena['draws']}-{arena['losses']} "
+        + ("promoted" if record["promoted"] else f"kept {record['best_generation']}"),
+    ]
+    evaluation = record.get("evaluation")
+    if evaluation:
+        parts.append(f"vs {evaluation['opponent']} {evaluation['score']:.2f}")
+    truth = record.get("ground_truth")
+    if truth:
+        parts.append(f"optimal {1 - truth['mistake_rate']:.1%}")
+    parts.append(f"{_duration(elapsed)} ETA {_duration(eta)}")
+    return "  ".join(parts)
