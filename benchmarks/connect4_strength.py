@@ -21,9 +21,12 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from games import CONNECT4
 from zeroplay.agents import make_agent
 from zeroplay.arena import play_match
+from zeroplay.evaluation import evaluate_agent, read_positions
 
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
 
@@ -31,21 +34,11 @@ SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "T
 def mistake_rate(agent, labels: Path, limit: int) -> dict:
     """Mistakes among the first ``limit`` positions of a label file where a mistake is
     possible (some legal move loses the best outcome)."""
-    mistakes = positions = 0
-    for line in labels.read_text().splitlines()[1:]:
-        moves, _score, scores, best = line.split("\t")
-        legal = [i for i, v in enumerate(scores.split(",")) if v != "x"]
-        if len(best) == len(legal):
-            continue  # every legal move keeps the outcome: no mistake possible
-        state, _ = CONNECT4.play_sequence(moves)
-        agent.reset(1)
-        move = agent.analyze(state).best
-        mistakes += str(move + 1) not in best
-        positions += 1
-        if positions >= limit:
-            break
-    return {"positions": positions, "mistakes": mistakes,
-            "mistake_rate": mistakes / max(1, positions)}
+    positions = read_positions(CONNECT4, [labels])
+    positions = positions.take(np.flatnonzero(positions.mistake_possible)[:limit])
+    count = evaluate_agent(agent, positions).overall
+    return {"positions": count.positions, "mistakes": count.mistakes,
+            "mistake_rate": count.mistake_rate_possible}
 
 
 def main() -> None:

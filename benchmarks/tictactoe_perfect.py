@@ -3,7 +3,8 @@
     python benchmarks/tictactoe_perfect.py CHECKPOINT [--games 200] [--sims N]
 
 1. The raw policy (no search) on every reachable non-terminal position: the share where its
-   most probable move is optimal (exact minimax).
+   most probable move is optimal (exact minimax; ``zeroplay.evaluation``, as ``zeroplay
+   eval``). In tic-tac-toe a move is optimal iff it keeps the outcome (values are -1, 0, 1).
 2. An arena of the checkpoint (with search) against ``perfect``, both colours.
 """
 
@@ -12,35 +13,18 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from games import TICTACTOE as GAME
 from zeroplay.agents import make_agent, network_agent
 from zeroplay.arena import play_match
-from zeroplay.perfect import Solver
-
-
-def reachable_positions() -> list[np.ndarray]:
-    seen, stack, out = set(), [GAME.initial_state()], []
-    while stack:
-        state = stack.pop()
-        key = tuple(int(x) for x in state[:2])
-        if key in seen:
-            continue
-        seen.add(key)
-        if GAME.is_terminal(state):
-            continue
-        out.append(state)
-        stack.extend(GAME.apply(state, a) for a in GAME.legal_actions(state))
-    return out
+from zeroplay.evaluation import evaluate_agent, solved_positions
 
 
 def policy_accuracy(checkpoint: str) -> tuple[int, int]:
+    """Positions where the raw policy's move is optimal, and all positions (the same count
+    as ``zeroplay eval CHECKPOINT --game tictactoe --sims 0``)."""
     agent = network_agent(checkpoint, GAME, simulations=0)
-    solver = Solver(GAME)
-    positions = reachable_positions()
-    good = sum(agent.analyze(s).best in solver.optimal_actions(s) for s in positions)
-    return good, len(positions)
+    overall = evaluate_agent(agent, solved_positions(GAME)).overall
+    return overall.positions - overall.mistakes, overall.positions
 
 
 def main() -> None:

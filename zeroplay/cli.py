@@ -98,7 +98,45 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
     _add_selfplay(commands)
+    _add_eval(commands)
     return parser
+
+
+EVAL_DESCRIPTION = (
+    "Measure AGENT's mistake rate against perfect play: its move in every labelled position, "
+    "and how often that move loses the best game-theoretic outcome (win > draw > loss; a "
+    "slower win or a faster loss is not a mistake). Positions: tic-tac-toe's 4,520 reachable "
+    "non-terminal positions (exact minimax); Connect Four: label files in the TSV format of "
+    "Pascal Pons' test-set labels (--positions; default: the set shipped in "
+    "benchmarks/data/connect4_positions.tsv). Two denominators, both reported: 'of all "
+    "positions' counts every position, also those where no move can be a mistake "
+    "(AlphaZero.jl's benchmark); 'of mistake-possible' counts only positions where some legal "
+    "move loses the outcome (stricter, higher). Intervals: Wilson 95%%. Stages by moves "
+    "already played: Connect Four opening <= 14, middle 15-28, end > 28 (Pons' L1/L2/L3); "
+    "tic-tac-toe 0-2, 3-5, 6-8."
+)
+
+
+def _add_position_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--positions", nargs="+", metavar="FILE", default=None,
+                        help="label files (TSV: moves, score, scores, best_outcome) or "
+                        "folders of .tsv files (default: the game's own set)")
+    parser.add_argument("--limit", type=_positive, default=None, metavar="N",
+                        help="only the first N positions of each file (tic-tac-toe: in order "
+                        "of ply)")
+    _add_sims(parser)
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def _add_eval(commands) -> None:
+    evaluate = commands.add_parser(
+        "eval", help="mistake rate against perfect play, by game stage",
+        description=EVAL_DESCRIPTION,
+    )
+    evaluate.add_argument("agent", metavar="AGENT", help=f"the agent: {AGENT_HELP}")
+    _add_game(evaluate)
+    _add_position_options(evaluate)
+    evaluate.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _add_agent(parser: argparse.ArgumentParser, role: str) -> None:
@@ -179,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.bench import run
         elif args.command == "selfplay":
             from zeroplay.commands.selfplay import run
+        elif args.command == "eval":
+            from zeroplay.commands.eval import run
         else:
             parser.error(f"unknown command {args.command}")
         return run(args)

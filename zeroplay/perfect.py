@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from dataclasses import dataclass
+from functools import cache, lru_cache
 
 import numpy as np
 
 from games import Game
-from games.base import OCCUPIED, STONES
+from games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
 
 
 class Solver:
@@ -34,3 +35,53 @@ class Solver:
         values = self.action_values(state)
         best = max(values.values())
         return [a for a, v in values.items() if v == best]
+
+
+@dataclass(frozen=True)
+class SolvedPosition:
+    """A reachable non-terminal position with the exact value of each legal move."""
+
+    moves: str  # one move sequence that reaches it, in the game's notation
+    state: np.ndarray
+    legal: np.ndarray  # bool per action
+    action_values: np.ndarray  # int8 per action: 1 win, 0 draw, -1 loss; -2 where illegal
+
+
+def solve_all(game: Game) -> tuple[SolvedPosition, ...]:
+    """Every reachable non-terminal position of a small game, solved by exact minimax, in
+    order of ply (then by board). Computed once per game and process (tic-tac-toe: 4,520
+    positions, about 0.4 s); later calls return the same tuple."""
+    return _solve_all(game.name)
+
+
+@cache
+def _solve_all(name: str) -> tuple[SolvedPosition, ...]:
+    from games import dispatch, get_game
+
+    game = get_game(name)
+    values: dict[tuple[int, int], int] = {}
+    solved: list[SolvedPosition] = []
+
+    def solve(state: np.ndarray, moves: str) -> int:
+        key = (int(state[STONES]), int(state[OCCUPIED]))
+        value = values.get(key)
+        if value is not None:
+            return value
+        if state[STATUS] != ONGOING:
+            value = int(game.terminal_value(state))
+        else:
+            legal = np.zeros(game.num_actions, dtype=np.bool_)
+            dispatch.legal_mask(game.game_id, state, legal)
+            action_values = np.full(game.num_actions, -2, dtype=np.int8)
+            for action in np.flatnonzero(legal):
+                child = state.copy()
+                dispatch.apply_action(game.game_id, child, action)
+                action_values[action] = -solve(child, moves + game.format_move(int(action)))
+            value = int(action_values.max())
+            solved.append(SolvedPosition(moves, state, legal, action_values))
+        values[key] = value
+        return value
+
+    solve(game.initial_state(), "")
+    solved.sort(key=lambda p: (int(p.state[PLY]), int(p.state[OCCUPIED]), int(p.state[STONES])))
+    return tuple(solved)

@@ -1,0 +1,83 @@
+"""``zeroplay eval AGENT --game G``: the agent's mistake rate against perfect play."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import textwrap
+
+from tqdm import tqdm
+
+from games import Game, get_game
+from zeroplay.agents import make_agent
+from zeroplay.evaluation import (
+    STAGES,
+    Evaluation,
+    MistakeCount,
+    PositionSet,
+    evaluate_agent,
+    load_positions,
+    stage_description,
+)
+
+
+def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:
+    """The position set ``--positions`` and ``--limit`` select."""
+    positions = load_positions(game, args.positions)
+    return positions.head(args.limit) if args.limit else positions
+
+
+def evaluate(spec: str, game: Game, positions: PositionSet, args: argparse.Namespace,
+             label: str = "") -> Evaluation:
+    """Build the agent ``spec`` names and evaluate it, with a progress bar on stderr."""
+    agent = make_agent(spec, game, seed=args.seed, simulations=args.sims,
+                       rollout_weight=args.rollout_weight)
+    with tqdm(total=len(positions), desc=label or agent.name, unit="pos", file=sys.stderr,
+              disable=None, leave=False) as bar:
+        return evaluate_agent(agent, positions, progress=bar.update)
+
+
+def _percent(rate: float | None, interval: tuple[float, float] | None) -> str:
+    if rate is None or interval is None:
+        return "-"
+    return f"{100 * rate:.1f}% ({100 * interval[0]:.1f}-{100 * interval[1]:.1f})"
+
+
+def format_table(evaluation: Evaluation) -> str:
+    """The stage table (and one row per label file when there are several)."""
+    positions = evaluation.positions
+    game = positions.game
+    rows: list[tuple[str, MistakeCount]] = [(s, evaluation.stages[s]) for s in STAGES]
+    rows.append(("overall", evaluation.overall))
+    if len(positions.set_names) > 1:
+        rows += [(name, count) for name, count in evaluation.sets.items()]
+    width = max(8, *(len(name) for name, _ in rows))
+    header = (f"{'':{width}}  {'positions':>9}  {'mistake-possible':>16}  {'mistakes':>8}  "
+              f"{'rate of all positions':>22}  {'rate of mistake-possible':>24}")
+    lines = [f"{evaluation.agent} on {game.name}: {len(positions)} positions "
+             f"({positions.description}), {evaluation.seconds:.1f} s", header]
+    for index, (name, count) in enumerate(rows):
+        if index == len(STAGES) + 1:
+            lines.append(f"{'by set':{width}}")
+        lines.append(
+            f"{name:{width}}  {count.positions:>9}  {count.mistake_possible:>16}  "
+            f"{count.mistakes:>8}  {_percent(count.mistake_rate, count.interval):>22}  "
+            f"{_percent(count.mistake_rate_possible, count.interval_possible):>24}")
+    lines += textwrap.wrap(
+        "A mistake: a move that loses the best game-theoretic outcome (win > draw > loss). "
+        "Rates: mistakes / all positions, and mistakes / mistake-possible positions (where "
+        "some legal move loses the outcome); Wilson 95% intervals in brackets. "
+        f"Stages: {stage_description(game)}.", 100)
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    game = get_game(args.game)
+    positions = positions_for(game, args)
+    evaluation = evaluate(args.agent, game, positions, args)
+    if args.json:
+        print(json.dumps(evaluation.as_dict()))
+    else:
+        print(format_table(evaluation))
+    return 0
