@@ -26,7 +26,7 @@ def test_cli_game_names_match_the_registry():
 def test_help_lists_the_commands_and_version_prints():
     result = zeroplay("--help")
     assert result.returncode == 0
-    for command in ("analyze", "play", "arena", "bench"):
+    for command in ("analyze", "play", "arena", "bench", "eval", "report"):
         assert command in result.stdout
     version = zeroplay("--version")
     assert version.returncode == 0 and version.stdout.startswith("zeroplay 0.")

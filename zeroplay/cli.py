@@ -99,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
     _add_selfplay(commands)
     _add_eval(commands)
+    _add_report(commands)
     return parser
 
 
@@ -137,6 +138,27 @@ def _add_eval(commands) -> None:
     _add_game(evaluate)
     _add_position_options(evaluate)
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _add_report(commands) -> None:
+    report = commands.add_parser(
+        "report", help="PNG plots of a run folder, or mistake rates of checkpoints",
+        description=(
+            "With a run folder (zeroplay selfplay --run DIR): PNG plots of its metrics.jsonl "
+            "(strength against wall time, losses, entropies, self-play throughput, "
+            "promotions), written into DIR/report unless --out says otherwise. With "
+            "checkpoint files and --game: zeroplay eval on each (same options), a table and a "
+            "plot of mistake rate by stage with 95%% intervals. Needs matplotlib (pip "
+            "install 'zeroplay[report]')."
+        ),
+    )
+    report.add_argument("paths", nargs="+", metavar="RUN|CHECKPOINT",
+                        help="one run folder, or checkpoint files")
+    report.add_argument("--out", metavar="DIR", default=None,
+                        help="where the PNGs go (default: RUN/report, or ./report for "
+                        "checkpoints)")
+    _add_game(report, required=False)
+    _add_position_options(report)
 
 
 def _add_agent(parser: argparse.ArgumentParser, role: str) -> None:
@@ -219,6 +241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.selfplay import run
         elif args.command == "eval":
             from zeroplay.commands.eval import run
+        elif args.command == "report":
+            from zeroplay.commands.report import run
         else:
             parser.error(f"unknown command {args.command}")
         return run(args)

@@ -59,7 +59,7 @@ def format_table(evaluation: Evaluation) -> str:
              f"({positions.description}), {evaluation.seconds:.1f} s", header]
     for index, (name, count) in enumerate(rows):
         if index == len(STAGES) + 1:
-            lines.append(f"{'by set':{width}}")
+            lines.append("by set")
         lines.append(
             f"{name:{width}}  {count.positions:>9}  {count.mistake_possible:>16}  "
             f"{count.mistakes:>8}  {_percent(count.mistake_rate, count.interval):>22}  "

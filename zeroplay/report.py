@@ -1,0 +1,299 @@
+"""PNG plots: a run folder's ``metrics.jsonl``, and checkpoints' mistake rates by stage.
+
+matplotlib (the ``report`` extra) is imported only when a plot is drawn, with the Agg
+backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zeroplay.errors import UserError
+from zeroplay.evaluation import STAGES, Evaluation, MistakeCount
+from zeroplay.stats import wilson_interval
+
+INSTALL_HINT = "plots need matplotlib: pip install 'zeroplay[report]'"
+STAGE_COLOURS = {"opening": "tab:green", "middle": "tab:orange", "end": "tab:purple"}
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend; ``UserError`` with the install line if absent."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise UserError(INSTALL_HINT) from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_metrics(run: Path | str) -> list[dict]:
+    """The records of ``RUN/metrics.jsonl`` (``UserError`` naming the line of a bad one)."""
+    path = Path(run) / "metrics.jsonl"
+    if not Path(run).is_dir():
+        raise UserError(f"{run}: not a folder (expected a run folder or checkpoint files)")
+    if not path.is_file():
+        raise UserError(f"{run}: no metrics.jsonl (not a run folder, or no iteration done)")
+    records = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError as error:
+            raise UserError(f"{path}: line {number}: not JSON ({error.msg})") from None
+        if not isinstance(record, dict) or "iteration" not in record:
+            raise UserError(f"{path}: line {number}: expected an object with 'iteration'")
+        records.append(record)
+    if not records:
+        raise UserError(f"{path}: no iterations recorded yet")
+    return records
+
+
+def _get(record: dict, *keys: str) -> Any:
+    """``record[k1][k2]...``, or None where any level is missing or null."""
+    value: Any = record
+    for key in keys:
+        if not isinstance(value, dict) or value.get(key) is None:
+            return None
+        value = value[key]
+    return value
+
+
+def _series(records: list[dict], *keys: str) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the records that have ``keys`` and the values there (floats)."""
+    pairs = [(i, _get(r, *keys)) for i, r in enumerate(records)]
+    pairs = [(i, float(v)) for i, v in pairs if isinstance(v, int | float)]
+    if not pairs:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    index, values = zip(*pairs, strict=True)
+    return np.array(index), np.array(values)
+
+
+def wall_minutes(records: list[dict]) -> np.ndarray:
+    """Wall time at the end of each iteration: cumulative ``seconds.total``, in minutes."""
+    seconds = [float(_get(r, "seconds", "total") or 0.0) for r in records]
+    return np.cumsum(seconds) / 60.0
+
+
+def _finish(fig, axes, path: Path) -> Path:
+    for ax in np.atleast_1d(axes):
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _mark_promotions(ax, records: list[dict], iterations: np.ndarray) -> None:
+    """Short ticks along the bottom edge at the iterations whose network was promoted."""
+    promoted = [it for it, r in zip(iterations, records, strict=True) if r.get("promoted")]
+    if promoted and len(promoted) < len(records):  # when every network is promoted, no marks
+        ax.plot(promoted, [0.01] * len(promoted), "|", color="tab:red", markersize=8,
+                transform=ax.get_xaxis_transform(), label="promoted")
+
+
+def plot_strength(records: list[dict], path: Path) -> Path | None:
+    """Fixed-opponent score and ground-truth mistake rate against wall time (None: neither
+    was recorded)."""
+    minutes = wall_minutes(records)
+    score_at, scores = _series(records, "evaluation", "score")
+    rate_at, rates = _series(records, "ground_truth", "mistake_rate")
+    panels = [p for p, present in (("score", len(scores)), ("mistakes", len(rates))) if present]
+    if not panels:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 3.6 * len(panels)), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
+    for ax, panel in zip(axes, panels, strict=True):
+        if panel == "score":
+            games = np.array([_get(records[i], "evaluation", "games") or 0 for i in score_at])
+            points = scores * games
+            low, high = zip(*(wilson_interval(p, g) if g else (s, s)
+                              for p, g, s in zip(points, games, scores, strict=True)),
+                            strict=True)
+            opponent = _get(records[score_at[-1]], "evaluation", "opponent") or "fixed opponent"
+            ax.errorbar(minutes[score_at], scores, yerr=[scores - low, np.array(high) - scores],
+                        fmt="o-", capsize=3, label=f"score against {opponent} (95% interval)")
+            ax.axhline(0.5, color="grey", linestyle=":", linewidth=1)
+            ax.set_ylim(0, 1)
+            ax.set_ylabel("score (win 1, draw 1/2)")
+            ax.set_title(f"Strength against wall time: score against {opponent}")
+        else:
+            ax.plot(minutes[rate_at], 100 * rates, "o-", color="black",
+                    label="raw network, all positions")
+            _, low = _series(records, "ground_truth", "mistake_rate_low")
+            _, high = _series(records, "ground_truth", "mistake_rate_high")
+            if len(low) == len(high) == len(rates):
+                ax.fill_between(minutes[rate_at], 100 * low, 100 * high, color="grey",
+                                alpha=0.25, label="95% interval")
+            possible_at, possible = _series(records, "ground_truth", "mistake_rate_possible")
+            if len(possible):
+                ax.plot(minutes[possible_at], 100 * possible, "s--", color="tab:red",
+                        markersize=4, label="raw network, mistake-possible positions")
+            for stage in STAGES:
+                at, values = _series(records, "ground_truth", "stages", stage)
+                if len(values):
+                    ax.plot(minutes[at], 100 * values, ".-", linewidth=1,
+                            color=STAGE_COLOURS[stage], label=f"{stage} (all positions)")
+            ax.set_ylim(bottom=0)
+            ax.set_ylabel("mistake rate (%)")
+            count = _get(records[rate_at[-1]], "ground_truth", "positions")
+            suffix = f", {count} positions" if count else ""
+            ax.set_title(f"Mistakes against perfect play{suffix} (lower is better)")
+    axes[-1].set_xlim(left=0)
+    axes[-1].set_xlabel("wall time (minutes, sum of iteration times)")
+    return _finish(fig, axes, path)
+
+
+def plot_losses(records: list[dict], path: Path) -> Path:
+    """Policy and value loss against iteration (value loss also by game stage)."""
+    plt = pyplot()
+    iterations = np.array([r["iteration"] for r in records])
+    fig, (policy_ax, value_ax) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    at, values = _series(records, "policy_loss")
+    policy_ax.plot(iterations[at], values, color="tab:blue", label="policy loss")
+    policy_ax.set_ylabel("cross-entropy (nats)")
+    policy_ax.set_title("Policy loss (training batches, mean over the iteration)")
+    policy_ax.set_ylim(bottom=0)
+    _mark_promotions(policy_ax, records, iterations)
+    at, values = _series(records, "value_loss")
+    value_ax.plot(iterations[at], values, color="black", linewidth=2, label="value loss, all")
+    for stage in STAGES:
+        at, values = _series(records, "value_loss_by_stage", stage)
+        if len(values):
+            value_ax.plot(iterations[at], values, "--", color=STAGE_COLOURS[stage],
+                          label=f"{stage}")
+    value_ax.set_ylabel("mean squared error")
+    value_ax.set_title("Value loss, overall and by game stage")
+    value_ax.set_ylim(bottom=0)
+    value_ax.set_xlabel("iteration")
+    return _finish(fig, (policy_ax, value_ax), path)
+
+
+def plot_entropy(records: list[dict], path: Path) -> Path:
+    """The network's policy entropy against its training targets' entropy."""
+    plt = pyplot()
+    iterations = np.array([r["iteration"] for r in records])
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for key, label, colour in (("policy_entropy", "network policy", "tab:blue"),
+                               ("target_entropy", "search targets (visit counts)", "tab:red")):
+        at, values = _series(records, key)
+        ax.plot(iterations[at], values, color=colour, label=label)
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("entropy (nats)")
+    ax.set_title("Policy entropy against target entropy (training batches)")
+    return _finish(fig, ax, path)
+
+
+def plot_throughput(records: list[dict], path: Path) -> Path:
+    """Self-play positions a second, and where each iteration's time went."""
+    plt = pyplot()
+    iterations = np.array([r["iteration"] for r in records])
+    fig, (speed_ax, time_ax) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    at, values = _series(records, "selfplay", "positions_per_second")
+    speed_ax.plot(iterations[at], values, "o-", markersize=3, color="tab:blue")
+    speed_ax.set_ylim(bottom=0)
+    speed_ax.set_ylabel("positions per second")
+    speed_ax.set_title("Self-play throughput")
+    bottom = np.zeros(len(records))
+    for part, colour in (("selfplay", "tab:blue"), ("training", "tab:orange"),
+                         ("arena", "tab:green")):
+        seconds = np.array([float(_get(r, "seconds", part) or 0.0) for r in records])
+        time_ax.bar(iterations, seconds, bottom=bottom, color=colour, width=0.9, label=part)
+        bottom += seconds
+    time_ax.set_ylabel("seconds")
+    time_ax.set_xlabel("iteration")
+    time_ax.set_title("Time per iteration, by part (evaluation matches in 'arena')")
+    return _finish(fig, (speed_ax, time_ax), path)
+
+
+def plot_promotions(records: list[dict], path: Path) -> Path:
+    """Gating: the arena score of each new network and the best generation over time."""
+    plt = pyplot()
+    iterations = np.array([r["iteration"] for r in records])
+    fig, (score_ax, best_ax) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    at, scores = _series(records, "arena", "score")
+    promoted = np.array([bool(records[i].get("promoted")) for i in at], dtype=bool)
+    for chosen, marker, colour, label in ((promoted, "o", "tab:green", "promoted"),
+                                          (~promoted, "x", "tab:red", "kept the best")):
+        if chosen.any():
+            score_ax.plot(iterations[at][chosen], scores[chosen], marker, color=colour,
+                          label=label)
+    score_ax.axhline(0.5, color="grey", linestyle=":", linewidth=1)
+    score_ax.set_ylim(0, 1)
+    score_ax.set_ylabel("score against the best")
+    score_ax.set_title(f"Gating: {int(promoted.sum())} of {len(promoted)} networks promoted")
+    at, best = _series(records, "best_generation")
+    best_ax.step(iterations[at], best, where="post", color="black")
+    best_ax.set_ylim(bottom=0)
+    best_ax.set_ylabel("best generation")
+    best_ax.set_xlabel("iteration")
+    best_ax.set_title("The best network's generation")
+    return _finish(fig, (score_ax, best_ax), path)
+
+
+def report_run(run: Path | str, out: Path | str | None = None) -> tuple[list[Path], list[str]]:
+    """Write the run's PNGs into ``out`` (default ``RUN/report``): the paths written, and a
+    line for each plot left out for want of data."""
+    records = read_metrics(run)
+    pyplot()  # fail early, with the install line, before anything is written
+    folder = Path(out) if out is not None else Path(run) / "report"
+    folder.mkdir(parents=True, exist_ok=True)
+    written, skipped = [], []
+    strength = plot_strength(records, folder / "strength.png")
+    if strength is None:
+        skipped.append("strength.png: no 'evaluation' (fixed opponent) or 'ground_truth' "
+                       "(mistake rate) in metrics.jsonl")
+    else:
+        written.append(strength)
+    written.append(plot_losses(records, folder / "losses.png"))
+    written.append(plot_entropy(records, folder / "entropy.png"))
+    written.append(plot_throughput(records, folder / "throughput.png"))
+    written.append(plot_promotions(records, folder / "promotions.png"))
+    return written, skipped
+
+
+def plot_mistakes_by_stage(evaluations: Sequence[Evaluation], labels: Sequence[str],
+                           path: Path | str) -> Path:
+    """Grouped bars: each evaluation's mistake rate per stage and overall, Wilson 95%
+    intervals, one panel per denominator (all positions, mistake-possible ones)."""
+    plt = pyplot()
+    groups = [*STAGES, "overall"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=False)
+    width = 0.8 / max(1, len(evaluations))
+    x = np.arange(len(groups))
+    for ax, possible in zip(axes, (False, True), strict=True):
+        for index, (evaluation, label) in enumerate(zip(evaluations, labels, strict=True)):
+            counts: list[MistakeCount] = [*(evaluation.stages[s] for s in STAGES),
+                                          evaluation.overall]
+            rates, lows, highs = [], [], []
+            for count in counts:
+                rate = count.mistake_rate_possible if possible else count.mistake_rate
+                interval = count.interval_possible if possible else count.interval
+                rate, (low, high) = (rate, interval) if rate is not None else (0.0, (0.0, 0.0))
+                rates.append(100 * rate)
+                lows.append(100 * (rate - low))
+                highs.append(100 * (high - rate))
+            ax.bar(x + (index - (len(evaluations) - 1) / 2) * width, rates, width,
+                   yerr=[lows, highs], capsize=3, label=label)
+        ax.set_xticks(x, groups)
+        ax.set_ylim(bottom=0)
+        ax.set_ylabel("mistake rate (%)")
+        ax.set_title("of mistake-possible positions" if possible else "of all positions")
+    positions = evaluations[0].positions
+    fig.suptitle(f"Mistakes against perfect play, {positions.game.name}, {len(positions)} "
+                 "positions (95% intervals)")
+    return _finish(fig, axes, Path(path))
