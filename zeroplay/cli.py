@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Play a match of A against B. Colours alternate every game; each colour-swapped "
             "pair of games starts from its own random opening. Reports A's wins, draws, "
-            "losses, score and the Elo difference with a 95%% interval."
+            "losses, score and the Elo difference with a 95% interval."
         ),
     )
     arena.add_argument("agent_a", metavar="A", help=f"first agent: {AGENT_HELP}")
@@ -112,7 +112,7 @@ EVAL_DESCRIPTION = (
     "benchmarks/data/connect4_positions.tsv). Two denominators, both reported: 'of all "
     "positions' counts every position, also those where no move can be a mistake "
     "(AlphaZero.jl's benchmark); 'of mistake-possible' counts only positions where some legal "
-    "move loses the outcome (stricter, higher). Intervals: Wilson 95%%. Stages by moves "
+    "move loses the outcome (stricter, higher). Intervals: Wilson 95%. Stages by moves "
     "already played: Connect Four opening <= 14, middle 15-28, end > 28 (Pons' L1/L2/L3); "
     "tic-tac-toe 0-2, 3-5, 6-8."
 )
@@ -148,7 +148,7 @@ def _add_report(commands) -> None:
             "(strength against wall time, losses, entropies, self-play throughput, "
             "promotions), written into DIR/report unless --out says otherwise. With "
             "checkpoint files and --game: zeroplay eval on each (same options), a table and a "
-            "plot of mistake rate by stage with 95%% intervals. Needs matplotlib (pip "
+            "plot of mistake rate by stage with 95% intervals. Needs matplotlib (pip "
             "install 'zeroplay[report]')."
         ),
     )

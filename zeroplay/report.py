@@ -96,11 +96,14 @@ def _finish(fig, axes, path: Path) -> Path:
 
 
 def _mark_promotions(ax, records: list[dict], iterations: np.ndarray) -> None:
-    """Short ticks along the bottom edge at the iterations whose network was promoted."""
+    """Faint vertical lines at the iterations whose network was promoted (none when every
+    network was: then they say nothing)."""
     promoted = [it for it, r in zip(iterations, records, strict=True) if r.get("promoted")]
-    if promoted and len(promoted) < len(records):  # when every network is promoted, no marks
-        ax.plot(promoted, [0.01] * len(promoted), "|", color="tab:red", markersize=8,
-                transform=ax.get_xaxis_transform(), label="promoted")
+    if not promoted or len(promoted) == len(records):
+        return
+    for index, iteration in enumerate(promoted):
+        ax.axvline(iteration, color="tab:green", alpha=0.35, linewidth=1, zorder=0,
+                   label="promoted" if index == 0 else None)
 
 
 def plot_strength(records: list[dict], path: Path) -> Path | None:
@@ -175,6 +178,7 @@ def plot_losses(records: list[dict], path: Path) -> Path:
         if len(values):
             value_ax.plot(iterations[at], values, "--", color=STAGE_COLOURS[stage],
                           label=f"{stage}")
+    _mark_promotions(value_ax, records, iterations)
     value_ax.set_ylabel("mean squared error")
     value_ax.set_title("Value loss, overall and by game stage")
     value_ax.set_ylim(bottom=0)

@@ -49,5 +49,8 @@ def run(args: argparse.Namespace) -> int:
         evaluations.append(evaluation)
     folder = Path(args.out) if args.out else Path("report")
     folder.mkdir(parents=True, exist_ok=True)
-    print(report.plot_mistakes_by_stage(evaluations, labels, folder / "mistakes_by_stage.png"))
+    # The legend: each label with the agent's setting, e.g. "best.pt (raw policy)".
+    legend = [e.agent.replace(path.name, label, 1)
+              for e, path, label in zip(evaluations, paths, labels, strict=True)]
+    print(report.plot_mistakes_by_stage(evaluations, legend, folder / "mistakes_by_stage.png"))
     return 0
