@@ -261,3 +261,11 @@ def test_eval_json_and_errors_on_the_command_line(tmp_path):
         assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
     assert "line 3" in zeroplay("eval", "random", "--game", "connect4", "--positions",
                                 str(bad)).stderr
+
+
+def test_eval_help_explains_the_denominators():
+    result = zeroplay("eval", "--help")
+    assert result.returncode == 0
+    text = " ".join(result.stdout.split())
+    assert "'of all positions' counts every position" in text
+    assert "'of mistake-possible' counts only positions" in text

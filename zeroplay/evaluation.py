@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,10 @@ from games import Game, IllegalMoveError
 from games.base import PLY
 from zeroplay.errors import UserError
 from zeroplay.stats import wilson_interval
+
+if TYPE_CHECKING:
+    from zeroplay.agents import Agent
+    from zeroplay.evaluators import Evaluator
 
 STAGES = ("opening", "middle", "end")
 # The last ply of the opening and of the middle game. Connect Four follows Pons' test sets
@@ -346,7 +351,8 @@ class Evaluation:
 
 
 # ---- playing the positions ------------------------------------------------------------------
-def network_moves(evaluator, game: Game, positions: PositionSet, batch: int = 4096) -> np.ndarray:
+def network_moves(evaluator: Evaluator, game: Game, positions: PositionSet,
+                  batch: int = 4096) -> np.ndarray:
     """The raw network's move in every position: the most probable legal move of its policy
     (batched ``evaluate`` calls of up to ``batch`` positions)."""
     chosen = np.zeros(len(positions), dtype=np.int64)
@@ -359,7 +365,7 @@ def network_moves(evaluator, game: Game, positions: PositionSet, batch: int = 40
     return chosen
 
 
-def evaluate_agent(agent, positions: PositionSet, batch: int = 128,
+def evaluate_agent(agent: Agent, positions: PositionSet, batch: int = 128,
                    progress: Callable[[int], None] | None = None) -> Evaluation:
     """The agent's move in every position, and its mistakes.
 
@@ -386,7 +392,7 @@ def evaluate_agent(agent, positions: PositionSet, batch: int = 128,
     return Evaluation(agent.name, positions, chosen, time.perf_counter() - start)
 
 
-def raw_network_mistake_rate(evaluator, game: Game, positions: PositionSet) -> dict:
+def raw_network_mistake_rate(evaluator: Evaluator, game: Game, positions: PositionSet) -> dict:
     """The raw network's mistake rate on ``positions`` (batched network calls): for the run
     loop's metrics. Keys: ``positions``, ``mistake_possible``, ``mistakes``, ``mistake_rate``
     (of all positions) with ``mistake_rate_low`` / ``_high`` (Wilson 95%),

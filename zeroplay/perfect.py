@@ -37,6 +37,9 @@ class Solver:
         return [a for a, v in values.items() if v == best]
 
 
+SMALL_GAMES = ("tictactoe",)  # solve_all enumerates these exhaustively
+
+
 @dataclass(frozen=True)
 class SolvedPosition:
     """A reachable non-terminal position with the exact value of each legal move."""
@@ -50,7 +53,10 @@ class SolvedPosition:
 def solve_all(game: Game) -> tuple[SolvedPosition, ...]:
     """Every reachable non-terminal position of a small game, solved by exact minimax, in
     order of ply (then by board). Computed once per game and process (tic-tac-toe: 4,520
-    positions, about 0.4 s); later calls return the same tuple."""
+    positions, about 0.4 s); later calls return the same tuple. ``ValueError`` for a game
+    too large to enumerate (Connect Four)."""
+    if game.name not in SMALL_GAMES:
+        raise ValueError(f"{game.name} is too large to solve exhaustively")
     return _solve_all(game.name)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ INSTALL_HINT = "plots need matplotlib: pip install 'zeroplay[report]'"
 STAGE_COLOURS = {"opening": "tab:green", "middle": "tab:orange", "end": "tab:purple"}
 
 
-def pyplot():
+def pyplot() -> ModuleType:
     """matplotlib's pyplot on the Agg backend; ``UserError`` with the install line if absent."""
     try:
         import matplotlib
