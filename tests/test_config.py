@@ -43,6 +43,8 @@ BAD_VALUES = {
     ("evaluation", "games"): -1,
     ("evaluation", "simulations"): 0,
     ("evaluation", "every"): 0,
+    ("evaluation", "ground_truth_every"): -1,
+    ("evaluation", "ground_truth_positions"): -5,
 }
 
 

@@ -333,6 +333,13 @@ def test_run_writes_every_artifact_and_resumes(tmp_path):
     stages = metrics[0]["value_loss_by_stage"]
     assert set(stages) <= {"opening", "middle", "end"} and "opening" in stages
     assert metrics[0]["selfplay"]["games_per_second"] > 0
+    # The in-loop ground truth is the raw network's eval on all 4,520 positions.
+    truth = metrics[0]["ground_truth"]
+    evaluated = zeroplay("eval", str(run / "gen_0001.pt"), "--game", "tictactoe", "--sims",
+                         "0", "--json")
+    overall = json.loads(evaluated.stdout)["overall"]
+    assert truth["positions"] == overall["positions"] == 4520
+    assert truth["mistakes"] == overall["mistakes"] > 0
     second = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations", "2",
                       "--quiet")
     assert second.returncode == 0, second.stderr

@@ -32,6 +32,7 @@ from zeroplay.arena import play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
+from zeroplay.evaluation import load_positions, raw_network_mistake_rate
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.runconfig import RunConfig, from_toml, to_toml, validate
 from zeroplay.selfplay import Samples, play_games
@@ -123,6 +124,7 @@ class Run:
                       "elo": {"0": 0.0}}
         self.metrics: list[dict] = []
         self._target: int | None = None  # the iteration run() goes to, for progress bars
+        self._positions = None  # the labelled positions of the ground truth, once loaded
         self.buffer: Samples | None = None
         self.buffer_generation = np.zeros(0, dtype=np.int32)
         # Built now so that a bad opponent spec fails before any training.
@@ -273,6 +275,7 @@ class Run:
                     seed=cfg.seed, on_game_end=lambda: bar.update(1),
                 )  # the same openings every time: comparable across generations
         arena_seconds = time.perf_counter() - arena_start
+        ground_truth = self._ground_truth(latest, iteration)
         promoted = gate.always_promote or result.score >= gate.threshold
         best_generation = self.state["best_generation"]
         elo = dict(self.state["elo"])
@@ -301,6 +304,7 @@ class Run:
             "evaluation": evaluation and {"opponent": ev.opponent,
                                           "simulations": ev.simulations,
                                           **evaluation.as_dict()},
+            "ground_truth": ground_truth,
             "elo": elo[str(iteration)],
             "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
                         "arena": arena_seconds, "total": time.perf_counter() - started},
@@ -308,6 +312,29 @@ class Run:
         with _interrupts_deferred():
             self._save(record, latest, optimizer, elo)
         return record
+
+    def _ground_truth(self, net: PolicyValueNet, iteration: int) -> dict | None:
+        """The raw network's mistake rate on the game's labelled positions, when due (None
+        when not, or when the game has no labelled set)."""
+        ev = self.config.evaluation
+        if not ev.ground_truth_every or iteration % ev.ground_truth_every:
+            return None
+        if self._positions is None:
+            try:
+                positions = load_positions(self.game)
+            except UserError as error:
+                self._log(f"no ground truth in the metrics: {error}")
+                self._positions = False
+                return None
+            limit = ev.ground_truth_positions
+            self._positions = positions.head(limit) if limit else positions
+        if self._positions is False:
+            return None
+        started = time.perf_counter()
+        evaluator = NetworkEvaluator(net, self.device, self.precision)
+        result = raw_network_mistake_rate(evaluator, self.game, self._positions)
+        result["seconds"] = time.perf_counter() - started
+        return result
 
     def _save(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
         """Write an iteration's files: checkpoints and buffer first, state.json last (the

@@ -62,6 +62,11 @@ class EvaluationConfig:
     games: int = setting(20, 0)  # 0: no evaluation
     simulations: int = setting(200, 1)  # of the network under test
     every: int = setting(5, 1)  # iterations
+    # The raw network's mistake rate against perfect play on the game's labelled positions
+    # (``zeroplay eval``'s default set; one batched network call): every N iterations (0:
+    # never), on the first ``ground_truth_positions`` of the set (0: all of it).
+    ground_truth_every: int = setting(1, 0)
+    ground_truth_positions: int = setting(0, 0)
 
 
 @dataclass(frozen=True)
