@@ -1,0 +1,170 @@
+"""The Connect Four solver against Pascal Pons' test sets: agreement and time per position.
+
+    python benchmarks/connect4_solver.py [--pons DIR] [--sets Test_L3_R1,Test_L2_R1]
+        [--positions N] [--weak] [--table-bits 24] [--modes score,moves]
+        [--compare-binary PATH]
+
+For each set (``labels/<set>.tsv`` under ``--pons``, by default the shared folder next to the
+repository) and each of its first N positions:
+
+* ``score``: the position's score, checked against the label's ``score``;
+* ``moves``: every column's score (``move_scores``), checked against the label's ``scores``.
+
+Scores are checked value for value (with ``--weak``, sign for sign), except the per-move
+labels of ``Test_L1_R3``, which are signs only. Each mode uses one solver for the whole
+set, its table kept from one position to the next, as Pons' program does when fed one position
+per line. Reported: positions, mismatches (must be 0), and mean/max seconds per position.
+
+``--compare-binary`` times Pons' own solver (built from https://github.com/PascalPons/connect4,
+run without an opening book) on the same positions, interleaved with ours: one long-lived
+process per mode (``-a`` for ``moves``, ``-w`` with ``--weak``), fed one position at a time
+through a pipe; each time includes the pipe round trip (tens of microseconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from games import CONNECT4
+from games.connect4_solver import FULL_COLUMN, Connect4Solver
+
+DEFAULT_PONS = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/connect4-pons"
+SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+SIGNS_ONLY = {"Test_L1_R3"}
+MODES = ("score", "moves")
+WARM_UP = "2252576253462244111563365343671351441"  # the first End-Easy position: solved at once
+
+
+def read_labels(folder: Path, name: str, limit: int | None) -> list[tuple[str, int, list[int]]]:
+    """(moves, score, per-column scores with FULL_COLUMN for 'x') of a set's first rows."""
+    rows = []
+    with open(folder / "labels" / f"{name}.tsv") as f:
+        next(f)  # header
+        for line in f:
+            moves, score, scores, _ = line.rstrip("\n").split("\t")
+            columns = [FULL_COLUMN if v == "x" else int(v) for v in scores.split(",")]
+            rows.append((moves, int(score), columns))
+            if limit is not None and len(rows) == limit:
+                break
+    return rows
+
+
+class PonsProcess:
+    """Pons' solver as a long-lived process answering one position per line."""
+
+    def __init__(self, binary: str, moves_mode: bool, weak: bool):
+        args = [str(Path(binary).resolve()), *(["-a"] if moves_mode else []),
+                *(["-w"] if weak else [])]
+        # No opening book is given; it looks for ./7x6.book, so run it where there is none.
+        self.process = subprocess.Popen(
+            args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+            text=True, bufsize=1, cwd="/",
+        )
+        self.solve(WARM_UP)  # start-up and table allocation are not timed with a position
+
+    def solve(self, moves: str) -> tuple[list[int], float]:
+        """The numbers it prints after the moves, and the seconds until it answered."""
+        assert self.process.stdin is not None and self.process.stdout is not None
+        started = time.perf_counter()
+        self.process.stdin.write(moves + "\n")
+        answer = self.process.stdout.readline()
+        elapsed = time.perf_counter() - started
+        return [int(v) for v in answer.split()[1:]], elapsed
+
+    def close(self) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def agrees(got: int | np.ndarray, label: int | list[int], signs_only: bool) -> bool:
+    got_values = np.atleast_1d(np.asarray(got, dtype=np.int64))
+    want = np.atleast_1d(np.asarray(label, dtype=np.int64))
+    if signs_only:
+        full = want == FULL_COLUMN
+        return bool(np.array_equal(got_values == FULL_COLUMN, full)
+                    and np.array_equal(np.sign(got_values[~full]), np.sign(want[~full])))
+    return bool(np.array_equal(got_values, want))
+
+
+def pons_columns(values: list[int]) -> list[int]:
+    """Pons' -a output with his invalid-move marker (-1000) as FULL_COLUMN."""
+    return [FULL_COLUMN if v == -1000 else v for v in values]
+
+
+def run_mode(rows, mode: str, signs_only: bool, args: argparse.Namespace) -> dict:
+    solver = Connect4Solver(args.table_bits)
+    pons = PonsProcess(args.compare_binary, mode == "moves", args.weak) if (
+        args.compare_binary) else None
+    times, pons_times, nodes, mismatches, pons_mismatches = [], [], [], [], 0
+    for moves, score, columns in rows:
+        state, _ = CONNECT4.play_sequence(moves)
+        label = score if mode == "score" else columns
+        started = time.perf_counter()
+        got = solver.score(state, args.weak) if mode == "score" else solver.move_scores(
+            state, args.weak)
+        times.append(time.perf_counter() - started)
+        nodes.append(solver.nodes)
+        if not agrees(got, label, signs_only):
+            mismatches.append(moves)
+        if pons is not None:
+            answer, elapsed = pons.solve(moves)
+            pons_times.append(elapsed)
+            pons_got = answer[0] if mode == "score" else pons_columns(answer)
+            pons_mismatches += not agrees(pons_got, label, signs_only)
+    result = {
+        "positions": len(rows),
+        "mismatches": len(mismatches),
+        "mean_s": float(np.mean(times)),
+        "max_s": float(np.max(times)),
+        "mean_nodes": float(np.mean(nodes)),
+        "first_mismatches": mismatches[:5],
+    }
+    if pons is not None:
+        pons.close()
+        result.update(
+            pons_mismatches=pons_mismatches,
+            pons_mean_s=float(np.mean(pons_times)),
+            pons_max_s=float(np.max(pons_times)),
+            ratio_of_means=float(np.mean(times) / np.mean(pons_times)),
+        )
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pons", type=Path, default=DEFAULT_PONS,
+                        help="folder with Pons' test sets and labels/ (default: %(default)s)")
+    parser.add_argument("--sets", default=",".join(SETS[:3]),
+                        help=f"comma-separated, from {', '.join(SETS)}")
+    parser.add_argument("--positions", type=int, default=None, help="first N of each set")
+    parser.add_argument("--weak", action="store_true", help="win/draw/loss only, check signs")
+    parser.add_argument("--table-bits", type=int, default=24)
+    parser.add_argument("--modes", default=",".join(MODES), help="score, moves or both")
+    parser.add_argument("--compare-binary", default=None,
+                        help="Pons' c4solver, timed on the same positions")
+    args = parser.parse_args()
+    warm_up, opening = Connect4Solver(args.table_bits), CONNECT4.play_sequence(WARM_UP)[0]
+    warm_up.score(opening), warm_up.move_scores(opening)  # compile, or load from the cache
+    for name in args.sets.split(","):
+        if name not in SETS:
+            parser.error(f"unknown set {name!r}")
+        rows = read_labels(args.pons, name, args.positions)
+        for mode in args.modes.split(","):
+            if mode not in MODES:
+                parser.error(f"unknown mode {mode!r}")
+            # Test_L1_R3's position scores are exact, its per-move labels signs only.
+            signs_only = args.weak or (mode == "moves" and name in SIGNS_ONLY)
+            result = run_mode(rows, mode, signs_only, args)
+            print(json.dumps({"set": name, "mode": mode, "weak": args.weak, **result}),
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
