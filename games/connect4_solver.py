@@ -370,6 +370,9 @@ class Connect4Solver:
         self._search_arrays = make_search(table_bits)
         self.nodes = 0  # nodes searched by the last call
         self._node_rate = self.INITIAL_NODE_RATE
+        # Touch every page now (tens of ms for 64 MiB): left to the first searches, the page
+        # faults cost them up to 0.1 s, which a time limit would have to absorb.
+        self.reset()
 
     def reset(self) -> None:
         """Forget every stored bound."""

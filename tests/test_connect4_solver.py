@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import random
 import time
 from pathlib import Path
@@ -25,7 +26,7 @@ def labels(name: str, count: int) -> list[tuple[str, int, list[int]]]:
     rows = []
     with open(path) as f:
         next(f)
-        for line, _ in zip(f, range(count), strict=False):
+        for line in itertools.islice(f, count):
             moves, score, scores, _ = line.rstrip("\n").split("\t")
             rows.append((moves, int(score),
                          [FULL_COLUMN if v == "x" else int(v) for v in scores.split(",")]))
