@@ -1,7 +1,8 @@
 """Agents: whatever picks moves. Every command spells them the same way (``--agent``).
 
 Spellings: ``random``; ``mcts:N`` (rollout MCTS, N simulations a move); ``perfect``
-(tic-tac-toe, exact minimax); later a checkpoint path. ``make_agent`` parses them.
+(tic-tac-toe's exact minimax, Connect Four's solver); a checkpoint path. ``make_agent``
+parses them.
 
 Agents are batch-first: ``act`` chooses moves for several concurrent games (arena, self-play)
 so a searching agent can evaluate all their leaves together.
@@ -35,6 +36,8 @@ class Analysis:
     network_policy: np.ndarray | None = None  # the raw network's, before any search
     network_value: float | None = None
     proven: bool = False  # ``value`` is exact (the solver proved it), not an estimate
+    exact: bool | None = None  # perfect agent: the solver finished (else it fell back)
+    scores: np.ndarray | None = None  # perfect agent: each move's solver score
     simulations: int | None = None  # new simulations this search (visits also count reuse)
 
 
@@ -79,28 +82,61 @@ class RandomAgent(Agent):
 
 
 class PerfectAgent(Agent):
-    """Exact minimax, random among the optimal moves (small games only)."""
+    """Perfect play, random among the best moves: exact minimax for tic-tac-toe; for
+    Connect Four the solver (``games.connect4_solver``) where it proves every move within
+    ``seconds``, else the ``fallback`` agent's choice (the analysis says ``exact=False``)."""
 
     name = "perfect"
 
-    def __init__(self, game: Game, seed: int | None = None):
-        from zeroplay.perfect import Solver
-
+    def __init__(self, game: Game, seed: int | None = None, seconds: float = 1.0,
+                 fallback: Agent | None = None):
         super().__init__(game)
-        self.solver = Solver(game)
         self.rng = np.random.default_rng(seed)
+        self.seconds = seconds
+        self.fallback = fallback
+        if game.name == "connect4":
+            from games.connect4_solver import Connect4Solver
+
+            self.connect4 = Connect4Solver()
+        else:
+            from zeroplay.perfect import Solver
+
+            self.minimax = Solver(game)
+
+    def move_scores(self, state: np.ndarray) -> np.ndarray | None:
+        """Each legal move's score for the side to move (Connect Four: Pons' scores, larger
+        is a sooner win; tic-tac-toe: 1, 0, -1), ``ILLEGAL_SCORE`` elsewhere; None when the
+        solver did not finish within the time limit."""
+        if self.game.name == "connect4":
+            scores, exact = self.connect4.solve(state, seconds=self.seconds)
+            if not exact:
+                return None
+            scores = scores.astype(np.int64)
+            scores[~self.game.legal_mask(state)] = ILLEGAL_SCORE
+            return scores
+        scores = np.full(self.game.num_actions, ILLEGAL_SCORE, dtype=np.int64)
+        for action, value in self.minimax.action_values(state).items():
+            scores[action] = value
+        return scores
 
     def analyze(self, state: np.ndarray,
                 progress: Callable[[float], None] | None = None) -> Analysis:
-        optimal = self.solver.optimal_actions(state)
+        scores = self.move_scores(state)
+        if scores is None:
+            if self.fallback is None:
+                raise AgentSpecError("perfect: the solver ran out of time and has no fallback")
+            analysis = self.fallback.analyze(state, progress)
+            analysis.exact = False
+            return analysis
+        best = np.flatnonzero(scores == scores.max())
         policy = np.zeros(self.game.num_actions)
-        policy[optimal] = 1.0 / len(optimal)
-        return Analysis(
-            best=int(self.rng.choice(optimal)),
-            policy=policy,
-            value=float(self.solver.value(state)),
-            proven=True,
-        )
+        policy[best] = 1.0 / len(best)
+        return Analysis(best=int(self.rng.choice(best)), policy=policy,
+                        value=float(np.sign(scores.max())), proven=True, exact=True,
+                        scores=scores)
+
+
+ILLEGAL_SCORE = -1000  # PerfectAgent.move_scores where a move is illegal
 
 
 class SearchAgent(Agent):
@@ -247,16 +283,20 @@ def default_agent_spec(game: Game) -> str:
 
 def make_agent(
     spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None,
-    rollout_weight: float | None = None,
+    rollout_weight: float | None = None, time_limit: float | None = None,
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
     ``simulations`` (``--sims``) is the simulation count of checkpoint agents (0: the raw
     network) and of a bare ``mcts``; ``mcts:N`` keeps its N. ``rollout_weight``
     (``--rollout-weight``) is checkpoint agents' share of playouts in leaf values (None: the
-    game's default). ``None`` is the default agent for the game (the shipped checkpoint).
+    game's default). ``time_limit`` (``--time``) is the seconds a move that ``perfect``
+    gives its solver before the shipped network's search plays instead (default 1).
+    ``None`` is the default agent for the game (the shipped checkpoint).
     """
     spec = (spec or default_agent_spec(game)).strip()
+    if time_limit is not None and not time_limit > 0:
+        raise AgentSpecError(f"--time {time_limit:g}: expected a number of seconds > 0")
     if rollout_weight is not None and not 0.0 <= rollout_weight <= 1.0:
         raise AgentSpecError(
             f"--rollout-weight {rollout_weight:g}: expected a number from 0 to 1")
@@ -267,9 +307,12 @@ def make_agent(
     if spec == "random":
         return RandomAgent(game, seed)
     if spec == "perfect":
-        if game.name != "tictactoe":
-            raise AgentSpecError(f"'perfect' plays tic-tac-toe only, not {game.name}")
-        return PerfectAgent(game, seed)
+        if game.name not in ("tictactoe", "connect4"):
+            raise AgentSpecError(f"'perfect' has no solver for {game.name}")
+        fallback = None
+        if game.name == "connect4":  # the solver may not finish in time: the network plays
+            fallback = make_agent(None, game, seed, simulations, rollout_weight)
+        return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback)
     if spec.startswith("mcts"):
         count = spec[4:].lstrip(":")
         if count and (not count.isdigit() or int(count) < 1):

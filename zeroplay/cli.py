@@ -219,7 +219,21 @@ def _non_negative(text: str) -> int:
     return int(text)
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
+
+
 def _add_sims(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--time", type=_seconds, default=None, metavar="SECONDS",
+                        help="perfect agent: the solver's time a move (default 1); where "
+                        "it cannot prove every move in time (Connect Four openings), the "
+                        "shipped network's search plays that move")
     parser.add_argument("--sims", type=_non_negative, default=None,
                         help="simulations a move for checkpoint agents (0 = the raw policy) "
                         "and a bare 'mcts'; mcts:N keeps its N")

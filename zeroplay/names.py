@@ -4,7 +4,7 @@ from games.registry import GAME_MODULES
 
 GAME_NAMES = GAME_MODULES  # a game's name is its module's
 AGENT_HELP = (
-    "random | mcts:N (rollout MCTS, N simulations a move) | perfect (tic-tac-toe) | "
+    "random | mcts:N (rollout MCTS, N simulations a move) | perfect (exact solver) | "
     "a checkpoint file (network + search; --sims 0 for the raw policy)"
 )
 

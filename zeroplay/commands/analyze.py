@@ -8,7 +8,8 @@ import sys
 from typing import TextIO
 
 from games import IllegalMoveError, get_game
-from zeroplay.agents import Agent, make_agent
+from zeroplay.agents import Agent
+from zeroplay.commands import agent_from_args
 
 
 def analyze_line(game, agent: Agent, line: str) -> dict:
@@ -39,6 +40,11 @@ def analyze_line(game, agent: Agent, line: str) -> dict:
         record["policy"] = _per_move(game, analysis.policy)
     if analysis.value is not None:
         record["value"] = round(float(analysis.value), 4)
+    if analysis.exact is not None:  # the perfect agent: did its solver finish in time?
+        record["exact"] = analysis.exact
+    if analysis.scores is not None:
+        record["scores"] = {game.format_move(a): int(analysis.scores[a])
+                            for a in game.legal_actions(state)}
     if analysis.network_policy is not None:
         record["network_policy"] = _per_move(game, analysis.network_policy)
         record["network_value"] = round(float(analysis.network_value), 4)
@@ -57,7 +63,6 @@ def serve(game, agent: Agent, lines: TextIO, out: TextIO) -> None:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims,
-                       rollout_weight=args.rollout_weight)
+    agent = agent_from_args(args.agent, game, args, args.seed)
     serve(game, agent, sys.stdin, sys.stdout)
     return 0

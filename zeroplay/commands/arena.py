@@ -9,16 +9,14 @@ import sys
 from tqdm import tqdm
 
 from games import get_game
-from zeroplay.agents import make_agent
 from zeroplay.arena import describe_elo, play_match, plural
+from zeroplay.commands import agent_from_args
 
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent_a = make_agent(args.agent_a, game, seed=args.seed, simulations=args.sims,
-                         rollout_weight=args.rollout_weight)
-    agent_b = make_agent(args.agent_b, game, seed=args.seed + 1, simulations=args.sims,
-                         rollout_weight=args.rollout_weight)
+    agent_a = agent_from_args(args.agent_a, game, args, args.seed)
+    agent_b = agent_from_args(args.agent_b, game, args, args.seed + 1)
     name_a, name_b = agent_a.name, agent_b.name
     plies = args.opening_moves
     if plies is None:

@@ -10,7 +10,7 @@ import textwrap
 from tqdm import tqdm
 
 from games import Game, get_game
-from zeroplay.agents import make_agent
+from zeroplay.commands import agent_from_args
 from zeroplay.evaluation import (
     STAGES,
     Evaluation,
@@ -31,8 +31,7 @@ def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:
 def evaluate(spec: str, game: Game, positions: PositionSet, args: argparse.Namespace,
              label: str = "") -> Evaluation:
     """Build the agent ``spec`` names and evaluate it, with a progress bar on stderr."""
-    agent = make_agent(spec, game, seed=args.seed, simulations=args.sims,
-                       rollout_weight=args.rollout_weight)
+    agent = agent_from_args(spec, game, args, args.seed)
     with tqdm(total=len(positions), desc=label or agent.name, unit="pos", file=sys.stderr,
               disable=None, leave=False) as bar:
         return evaluate_agent(agent, positions, progress=bar.update)

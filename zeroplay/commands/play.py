@@ -10,7 +10,8 @@ import time
 import numpy as np
 
 from games import Game, IllegalMoveError, get_game
-from zeroplay.agents import Agent, Analysis, make_agent
+from zeroplay.agents import Agent, Analysis, PerfectAgent
+from zeroplay.commands import agent_from_args
 from zeroplay.errors import UserError
 
 EVALUATION_NOTE = (
@@ -26,6 +27,22 @@ HELP = """Commands:
 """ + EVALUATION_NOTE
 
 ECHO_LIMIT = 40  # characters of a bad line repeated back
+HINT_SECONDS = 0.5  # the solver's time for a hint before the engine's search answers
+
+
+def describe_score(game: Game, state: np.ndarray, score: int) -> str:
+    """A solver score for the side to move in words: win, draw or loss, and how soon."""
+    if score == 0:
+        return "a draw"
+    if game.name != "connect4":
+        return "a win" if score > 0 else "a loss"
+    # Pons' scores: the winner completes four with its (22 - |score|)th stone.
+    ply = int(state[2])
+    if score > 0:
+        moves = 22 - score - ply // 2
+        return f"a win in {moves} move{'s' if moves != 1 else ''}"
+    moves = 22 + score - (ply + 1) // 2
+    return f"a loss in {moves} of the opponent's move{'s' if moves != 1 else ''}"
 
 
 def _use_color(args: argparse.Namespace) -> bool:
@@ -62,6 +79,7 @@ class HumanGame:
         self.history: list[int] = []
         self.state = start.copy()
         self.last_cell: int | None = None
+        self._solver: PerfectAgent | None = None
 
     def say(self, text: str = "") -> None:
         print(text, flush=True)
@@ -171,11 +189,25 @@ class HumanGame:
             return True
 
     def hint(self) -> None:
+        """The solver's best move where it proves one quickly, else the engine's choice."""
+        solver = self.solver()
+        scores = solver.move_scores(self.state) if solver else None
+        if scores is not None:
+            best = int(np.argmax(scores))  # the best score; ties: the lowest-numbered move
+            self.say(f"hint: {self.game.format_move(best)} "
+                     f"({describe_score(self.game, self.state, int(scores[best]))}, proven)")
+            return
         analysis = self.agent.analyze(self.state)
         hint = f"hint: {self.game.format_move(analysis.best)}"
         if analysis.value is not None:
             hint += f" (evaluation {format_value(analysis.value, analysis.proven)} for you)"
         self.say(hint)
+
+    def solver(self) -> PerfectAgent | None:
+        """A perfect agent with a short time limit and no fallback, for hints."""
+        if self._solver is None and self.game.name in ("tictactoe", "connect4"):
+            self._solver = PerfectAgent(self.game, seed=0, seconds=HINT_SECONDS)
+        return self._solver
 
     def undo(self) -> bool:
         # Take back moves until it is the human's turn again with one human move removed.
@@ -240,8 +272,7 @@ def _start_position(game: Game, moves: str | None) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent = make_agent(args.agent, game, seed=args.seed, simulations=args.sims,
-                       rollout_weight=args.rollout_weight)
+    agent = agent_from_args(args.agent, game, args, args.seed)
     start = _start_position(game, args.position)
     human = 1 if args.human_first else 2
     interactive = sys.stdin.isatty()
