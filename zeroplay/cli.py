@@ -116,7 +116,7 @@ EVAL_DESCRIPTION = (
     "slower win or a faster loss is not a mistake). Positions: tic-tac-toe's 4,520 reachable "
     "non-terminal positions (exact minimax); Connect Four: label files in the TSV format of "
     "Pascal Pons' test-set labels (--positions; default: the set shipped in "
-    "benchmarks/data/connect4_positions.tsv). Two denominators, both reported: 'of all "
+    "zeroplay/data/connect4_positions.tsv). Two denominators, both reported: 'of all "
     "positions' counts every position, also those where no move can be a mistake "
     "(AlphaZero.jl's benchmark); 'of mistake-possible' counts only positions where some legal "
     "move loses the outcome (stricter, higher). Intervals: Wilson 95%. Stages by moves "

@@ -15,7 +15,7 @@ Two denominators, always reported side by side:
 Position sets: tic-tac-toe's 4,520 reachable non-terminal positions, solved here by exact
 minimax; Connect Four positions from label files in the TSV format of
 ``connect4-pons/labels`` (header ``moves  score  scores  best_outcome``), or the set the
-project ships in ``benchmarks/data/connect4_positions.tsv``.
+project ships in ``zeroplay/data/connect4_positions.tsv``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ STAGES = ("opening", "middle", "end")
 # (L1: at most 14 moves played, L2: 15-28, L3: more); tic-tac-toe splits its 9 plies in three.
 STAGE_LAST_PLY = {"tictactoe": (2, 5), "connect4": (14, 28)}
 
-SHIPPED_POSITIONS = Path(__file__).resolve().parent.parent / "benchmarks" / "data"
+# Package data (found in a wheel install too); benchmarks/make_connect4_positions.py rebuilds it.
+SHIPPED_POSITIONS = Path(__file__).resolve().parent / "data"
 SHIPPED_FILES = {"connect4": SHIPPED_POSITIONS / "connect4_positions.tsv"}
 LABEL_HEADER = ("moves", "score", "scores", "best_outcome")
 
@@ -245,7 +246,7 @@ def read_positions(game: Game, paths: Sequence[Path | str]) -> PositionSet:
 
 def load_positions(game: Game, paths: Sequence[Path | str] | None = None) -> PositionSet:
     """The label files ``paths`` when given, else the game's default set: tic-tac-toe's
-    solved positions, or the Connect Four set shipped in ``benchmarks/data``."""
+    solved positions, or the Connect Four set shipped in ``zeroplay/data``."""
     if paths:
         return read_positions(game, paths)
     if game.name == "tictactoe":
