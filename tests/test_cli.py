@@ -163,7 +163,7 @@ def test_play_marks_the_last_move_and_echoes_piped_moves():
     board_after = out.split("your move (1, 2, 3, 4, 5, 6, 7; or help): 4\n")[1]
     assert "| . . .[X]. . . |" in board_after.splitlines()[5]  # bottom row, column 4
     assert "Another game" not in out  # piped input: no offer of another game
-    assert "Evaluations run from -1.00" in out  # the scale, explained once at the start
+    assert "Evaluations: -1.00 lost" in out  # the scale, explained once at the start
     assert "-0.00" not in out
 
 

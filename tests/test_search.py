@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -377,3 +380,26 @@ def test_elo_interval_narrows_with_more_games():
     few, many = match_result(7, 0, 3), match_result(70, 0, 30)
     assert few.elo == pytest.approx(many.elo)
     assert many.elo_high - many.elo_low < (few.elo_high - few.elo_low) / 2
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
+    from zeroplay import searcher as searcher_module
+
+    kernel_cache = search.select_leaves._cache._cache_file
+    monkeypatch.setattr(searcher_module, "_announced", False)
+    if not cached:  # as on a fresh install: no index file for the kernel yet
+        monkeypatch.setattr(kernel_cache, "_index_path", "/nonexistent/select_leaves.nbi")
+    else:
+        assert Path(kernel_cache._index_path).exists()
+    stderr = Terminal()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    for _ in range(2):
+        Searcher(CONNECT4, UniformEvaluator(), SearchConfig(simulations=8), 1)
+    said = stderr.getvalue()
+    assert said.count("compiling the search engine") == (0 if cached else 1)

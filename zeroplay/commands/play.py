@@ -14,9 +14,8 @@ from zeroplay.agents import Agent, Analysis, PerfectAgent
 from zeroplay.commands import agent_from_args
 from zeroplay.errors import UserError
 
-EVALUATION_NOTE = (
-    "Evaluations run from -1.00 (lost) through 0.00 (even) to +1.00 (won), for the side "
-    "named; exactly +1.00 or -1.00 with 'proven' means the search proved the result.")
+EVALUATION_NOTE = ("Evaluations: -1.00 lost, 0.00 even, +1.00 won, for the side named; "
+                   "'proven' marks a result the search proved.")
 
 HELP = """Commands:
   {moves}   play that move
