@@ -32,6 +32,8 @@ everywhere:
 | Test_L2_R2 | 1000 | 12.1 ms / 11.0 ms | 1.10 | 23.1 ms / 19.7 ms | 1.17 |
 | Test_L1_R1 | first 100 | 0.86 ms / 1.05 ms | 0.82 | 2.84 s / 2.45 s | 1.16 |
 | Test_L1_R2 | first 50 | 0.32 s / 0.25 s | 1.30 | 0.78 s / 0.59 s | 1.31 |
+| Test_L2_R2, --weak | first 100 | 5.3 ms / 4.7 ms | 1.12 | 11.0 ms / 9.5 ms | 1.16 |
+| Test_L1_R1, --weak | first 100 (20 for moves) | 5.2 ms / 4.3 ms | 1.22 | 1.57 s / 1.28 s | 1.22 |
 | Test_L1_R3, --weak | first 10 | 2.50 s / 2.18 s | 1.15 | 10.9 s / 9.75 s | 1.12 |
 """
 

@@ -357,7 +357,14 @@ class Connect4Solver:
     solved one after another share work; ``reset()`` empties it.
 
     ``weak=True`` searches only the window [-1, 1]: the result is the outcome's sign
-    (1 win, 0 draw, -1 loss), found much faster.
+    (1 win, 0 draw, -1 loss). Measured on Pons' sets it takes about half the time on
+    middle-game positions, but longer on positions with a quick win (Begin-Easy: 5 ms
+    against 0.9 ms), where the exact search's probes near the high score prune harder.
+
+    Time limits: numba cannot read the clock, so ``solve`` and ``limited_score`` run the
+    compiled search in chunks of about ``CHUNK_SECONDS`` worth of nodes (at the node rate last
+    measured) and read ``time.perf_counter()`` in between; a stopped search keeps its window
+    and its proved bounds, so the next chunk goes on where it stopped.
     """
 
     #: Nodes per second assumed before the first chunk of a timed search has been measured.

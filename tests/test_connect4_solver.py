@@ -68,9 +68,12 @@ def test_weak_search_gives_the_outcome_sign(solver):
         assert (weak[~legal] == FULL_COLUMN).all(), moves
 
 
-def test_mirrored_position_has_mirrored_scores(solver):
+def test_mirrored_position_has_mirrored_scores():
+    # The table keys a position and its mirror alike: the second search reads the first's.
+    solver = Connect4Solver()
     for moves, _, columns in labels("Test_L2_R2", 5):
         mirrored = "".join(str(8 - int(c)) for c in moves)
+        assert solver.move_scores(position(moves)).tolist() == columns, moves
         assert solver.move_scores(position(mirrored)).tolist() == columns[::-1], moves
 
 
