@@ -364,11 +364,12 @@ def test_elo_interval_is_never_zero_width_and_holds_the_estimate(wins, draws, lo
     low = -math.inf if result.elo_low is None else result.elo_low
     high = math.inf if result.elo_high is None else result.elo_high
     assert low < high  # never zero width
-    if result.elo is None:  # a perfect or zero score: open on that side, finite on the other
-        assert (result.score, result.elo_high) in ((1.0, None),) or \
-            (result.score, result.elo_low) == (0.0, None)
-        assert math.isfinite(low) or math.isfinite(high)
+    if result.score == 1.0:  # no finite estimate and no upper bound; a finite lower one
+        assert result.elo is None and result.elo_high is None and math.isfinite(low)
+    elif result.score == 0.0:
+        assert result.elo is None and result.elo_low is None and math.isfinite(high)
     else:
+        assert math.isfinite(low) and math.isfinite(high)
         assert low <= result.elo <= high
     if draws == 20:  # all draws: centred on 0, and 20 games do not pin it down
         assert result.elo == 0 and low < -50 and high > 50
