@@ -9,14 +9,15 @@ before are skipped. Each candidate is labelled by the project's solver
 (``games.connect4_solver``, win/draw/loss per move, within ``--seconds``; candidates it
 cannot prove in time are skipped, which leans the opening stage towards positions the
 solver finds easier) and kept only where a mistake is possible (some legal move loses the
-best outcome), until each stage (opening: at most 14 moves played, middle 15-28, end 29+,
-as Pons' L1/L2/L3) holds ``--per-stage`` positions.
+best outcome), until each stage (opening: 10 to 14 moves played, middle 15-28, end 29+, as
+Pons' L1/L2/L3 but for the earliest openings, which take the solver too long) holds
+``--per-stage`` positions.
 
 The file has the TSV format of the Pons labels (``moves score scores best_outcome``) with
 outcome signs as scores (1 win, 0 draw, -1 loss, for the side to move), like their
 Test_L1_R3 file.
 
-    python benchmarks/make_connect4_positions.py [--per-stage 200] [--seed 0]
+    python benchmarks/make_connect4_positions.py [--per-stage 100] [--seed 0]
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from zeroplay.agents import make_agent
 from zeroplay.evaluation import STAGE_LAST_PLY, stage_index
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "connect4_positions.tsv"
+# Openings are drawn from 10 moves played on: earlier ones take the solver tens of seconds
+# each (the 2-core VM managed about 3 a minute from 6 moves on).
+OPENING_FROM = 10
 
 
 def sampled_game(rng: np.random.Generator, policy_agent, by_network: bool) -> list[int]:
@@ -67,7 +71,7 @@ def label_row(moves: str, signs: np.ndarray, legal: np.ndarray) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--per-stage", type=int, default=200)
+    parser.add_argument("--per-stage", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=20.0,
                         help="the solver's limit per candidate position")
@@ -86,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         games += 1
         # A ply in the stage that is furthest from full, so the stages fill evenly.
         stage = int(np.argmin([len(k) for k in kept]))
-        low, high = ((6, 14), (15, 28), (29, len(game_moves) - 1))[stage]
+        low, high = ((OPENING_FROM, 14), (15, 28), (29, len(game_moves) - 1))[stage]
         if high >= len(game_moves) or low > min(high, len(game_moves) - 1):
             continue
         ply = int(rng.integers(low, min(high, len(game_moves) - 1) + 1))

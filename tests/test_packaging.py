@@ -31,6 +31,7 @@ def installed(tmp_path_factory) -> Path:
     wheel = next(work.glob("zeroplay-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert "checkpoints/connect4.pt" in names and "checkpoints/tictactoe.pt" in names
+    assert "zeroplay/data/connect4_positions.tsv" in names  # eval's default Connect Four set
     site = work / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
                     str(site), str(wheel)], check=True, capture_output=True, timeout=300)

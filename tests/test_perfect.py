@@ -76,3 +76,24 @@ def test_play_hint_uses_the_solver_when_it_is_quick():
 def test_bad_time_is_one_line():
     result = zeroplay("analyze", "--game", "connect4", "--agent", "perfect", "--time", "-1")
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_shipped_position_set_is_stratified_and_solver_labelled():
+    import numpy as np
+
+    from games import CONNECT4
+    from games.connect4_solver import Connect4Solver
+    from zeroplay.evaluation import load_positions
+
+    positions = load_positions(CONNECT4)  # zeroplay/data/connect4_positions.tsv
+    counts = np.bincount(positions.stages, minlength=3)
+    assert counts.sum() == len(positions) and len(set(counts.tolist())) == 1  # equal stages
+    assert positions.mistake_possible.all()  # only positions where a move can be wrong
+    assert len(set(positions.moves)) == len(positions)  # no duplicates
+    solver = Connect4Solver()
+    late = np.flatnonzero(positions.stages >= 1)[:12]  # quick to solve again
+    for index in late:
+        signs = solver.move_scores(positions.states[index], weak=True)
+        legal = positions.legal[index]
+        keeps = legal & (signs == signs[legal].max())
+        assert np.array_equal(keeps, positions.keeps[index]), positions.moves[index]
