@@ -26,6 +26,7 @@ BAD_VALUES = {
     ("selfplay", "dirichlet_epsilon"): 1.5,
     ("selfplay", "temperature_moves"): -1,
     ("selfplay", "random_move_fraction"): 1.0,
+    ("selfplay", "cache_entries"): -1,
     ("selfplay", "resign_threshold"): -2.0,
     ("selfplay", "no_resign_fraction"): 1.01,
     ("training", "batch_size"): 0,

@@ -24,6 +24,9 @@ class SelfPlayConfig:
     # recorded): reaches positions that good play never visits, which the raw policy must
     # also handle.
     random_move_fraction: float = setting(0.0, 0, 1, open_high=True)
+    # Network outputs kept for positions met again (transpositions, shared openings, mirror
+    # images): slots of the evaluation cache, 40 bytes each for Connect Four; 0 = no cache.
+    cache_entries: int = setting(1 << 18, 0, 1 << 26)
     resign_threshold: float = setting(-1.0, -1, 1)  # resign below this root value; -1 never
     no_resign_fraction: float = setting(0.2, 0, 1)  # games that never resign (false ones)
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from games import Game
+from zeroplay.cache import CachedEvaluator
 from zeroplay.config import SearchConfig
 from zeroplay.runconfig import SelfPlayConfig
 from zeroplay.searcher import Searcher
@@ -54,6 +55,8 @@ class SelfPlayStats:
     false_resignations: int  # in no-resign games: the side that would have resigned did not lose
     would_resign: int
     failed_expansions: int = 0  # leaves the trees had no room for (must stay 0)
+    cache_lookups: int = 0  # leaves asked of the evaluation cache
+    cache_hits: int = 0  # of which answered from it, without a network call
 
     @property
     def games_per_second(self) -> float:
@@ -78,6 +81,8 @@ def play_games(
     on_game_end: Callable[[], None] | None = None,
 ) -> tuple[Samples, SelfPlayStats]:
     start = time.perf_counter()
+    if cfg.cache_entries > 0:  # valid for this call: the network does not change within it
+        evaluator = CachedEvaluator(evaluator, game, cfg.cache_entries)
     inference_before = getattr(evaluator, "seconds", 0.0)
     num_games = cfg.games_per_iteration
     searcher = Searcher(game, evaluator, search_config(cfg), num_games, seed=seed)
@@ -152,5 +157,7 @@ def play_games(
         false_resignations=false_resignations,
         would_resign=sum(1 for p in would_resign_player if p),
         failed_expansions=searcher.failed_expansions,
+        cache_lookups=getattr(evaluator, "lookups", 0),
+        cache_hits=getattr(evaluator, "hits", 0),
     )  # fmt: skip
     return samples, stats

@@ -100,11 +100,14 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
     return len(openings) * simulations / _best_of(repeats, work)
 
 
-def selfplay_throughput(quick: bool, precision: str = "auto") -> dict:
-    """Self-play with the default Connect Four network (untrained weights: the work per
-    position is the same): positions a second and where the wall time goes."""
+def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True) -> dict:
+    """Self-play with the default Connect Four configuration and the shipped network (an
+    untrained one of the same shape where none is installed): positions a second, where the
+    wall time goes, and what the evaluation cache saves (``cache`` False turns it off)."""
     import torch
 
+    from checkpoints import shipped_checkpoint
+    from zeroplay.checkpoint import load_checkpoint
     from zeroplay.network import NetworkEvaluator, PolicyValueNet
     from zeroplay.runconfig import default_config
     from zeroplay.selfplay import play_games
@@ -113,8 +116,14 @@ def selfplay_throughput(quick: bool, precision: str = "auto") -> dict:
     selfplay = config.selfplay
     if quick:
         selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
-    torch.manual_seed(0)
-    net = PolicyValueNet(CONNECT4, config.network)
+    if not cache:
+        selfplay = replace(selfplay, cache_entries=0)
+    shipped = shipped_checkpoint("connect4")
+    if shipped is not None:
+        net, _ = load_checkpoint(shipped, CONNECT4)
+    else:
+        torch.manual_seed(0)
+        net = PolicyValueNet(CONNECT4, config.network)
     evaluator = NetworkEvaluator(net, torch.device("cpu"), precision)
     warm_up = replace(selfplay, games_per_iteration=2)
     play_games(CONNECT4, evaluator, warm_up, seed=0)
@@ -123,13 +132,17 @@ def selfplay_throughput(quick: bool, precision: str = "auto") -> dict:
     return {
         "games": stats.games,
         "simulations": selfplay.simulations,
-        "network": config.network.as_dict(),
+        "network": "shipped connect4.pt" if shipped else "untrained, default shape",
+        "cache_entries": selfplay.cache_entries,
         "positions_per_second": stats.positions_per_second,
         "games_per_second": stats.games_per_second,
         "inference_share": stats.inference_seconds / stats.seconds,
         "search_share": stats.search_seconds / stats.seconds,
         "other_share": other / stats.seconds,
         "failed_expansions": stats.failed_expansions,
+        "cache_hit_rate": stats.cache_hits / stats.cache_lookups if cache else None,
+        "network_evaluations_per_position":
+            (stats.cache_lookups - stats.cache_hits) / stats.positions if cache else None,
         "torch_threads": torch.get_num_threads(),
         "precision": str(evaluator.dtype).removeprefix("torch."),
     }
@@ -157,6 +170,11 @@ def run(args: argparse.Namespace) -> int:
     report["selfplay_speedup_over_float32"] = (
         report["selfplay_connect4"]["positions_per_second"]
         / report["selfplay_connect4_float32"]["positions_per_second"])
+    # and without the evaluation cache, as the baseline of what it saves
+    report["selfplay_connect4_no_cache"] = selfplay_throughput(quick, cache=False)
+    report["selfplay_cache_speedup"] = (
+        report["selfplay_connect4"]["positions_per_second"]
+        / report["selfplay_connect4_no_cache"]["positions_per_second"])
     if args.json:
         print(json.dumps(report))
         return 0
@@ -175,13 +193,17 @@ def run(args: argparse.Namespace) -> int:
                 print("             (not like for like: OpenSpiel's solver proves the small game "
                       "and stops its search early; zeroplay runs every simulation)")
     sp = report["selfplay_connect4"]
-    print(f"self-play, connect4, default network {sp['network']}, {sp['simulations']} sims:")
-    for key in ("selfplay_connect4", "selfplay_connect4_float32"):
+    print(f"self-play, connect4, {sp['network']}, {sp['simulations']} sims, {sp['games']} "
+          "games at once:")
+    for key in ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache"):
         sp = report[key]
-        print(f"  {sp['precision']:>8}: {sp['positions_per_second']:.1f} positions/s "
-              f"({sp['games']} games at once); wall time: inference "
-              f"{sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
+        cache = "no cache" if sp["cache_hit_rate"] is None else (
+            f"cache hits {sp['cache_hit_rate']:.1%}, "
+            f"{sp['network_evaluations_per_position']:.0f} network evaluations a position")
+        print(f"  {sp['precision']:>8}, {cache}: {sp['positions_per_second']:.1f} positions/s;"
+              f" inference {sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
               f"other {sp['other_share']:.0%}; failed expansions {sp['failed_expansions']}")
     print(f"  automatic precision ({report['selfplay_connect4']['precision']}): "
-          f"{report['selfplay_speedup_over_float32']:.2f}x float32")
+          f"{report['selfplay_speedup_over_float32']:.2f}x float32; the cache: "
+          f"{report['selfplay_cache_speedup']:.2f}x")
     return 0
