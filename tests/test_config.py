@@ -20,6 +20,7 @@ BAD_VALUES = {
     ("network", "channels"): 0,
     ("network", "value_hidden"): 100_000,
     ("selfplay", "games_per_iteration"): 0,
+    ("selfplay", "parallel_games"): -1,
     ("selfplay", "simulations"): -4,
     ("selfplay", "c_puct"): 0.0,
     ("selfplay", "fpu_reduction"): -0.5,

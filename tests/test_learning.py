@@ -515,3 +515,18 @@ def test_the_iteration_line_fits_a_terminal_and_shows_progress():
     assert len(line) <= 120, line
     assert line.startswith("iter 134/200") and "kept 131" in line
     assert "2h01m" in line and "ETA 59m59s" in line and "optimal 95.9%" in line
+
+
+def test_continuous_slots_play_every_game_with_a_bounded_batch():
+    net = PolicyValueNet(TICTACTOE, TINY.network)
+    cfg = replace(TINY.selfplay, games_per_iteration=11, parallel_games=3)
+    samples, stats = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=2)
+    assert stats.games == 11 and stats.wins_first + stats.draws + stats.wins_second == 11
+    starts = np.flatnonzero(samples.ply == 0)
+    assert len(starts) == 11  # every game recorded whole, from its first move
+    for values in np.split(samples.value, starts[1:]):
+        assert np.all(values[1:] == -values[:-1]) or np.all(values == 0)
+    assert stats.leaves_evaluated / stats.evaluator_calls <= 3  # never more than the slots
+    _, lockstep = play_games(TICTACTOE, NetworkEvaluator(net),
+                             replace(cfg, parallel_games=0), seed=2)
+    assert lockstep.mean_batch > stats.mean_batch  # 11 games at once, against 3 slots

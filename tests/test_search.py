@@ -404,3 +404,32 @@ def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
         Searcher(CONNECT4, UniformEvaluator(), SearchConfig(simulations=8), 1)
     said = stderr.getvalue()
     assert said.count("compiling the search engine") == (0 if cached else 1)
+
+
+def test_one_batched_step_equals_the_per_slot_calls():
+    config = SearchConfig(simulations=60)
+    openings = ["", "4", "44", "4453", "1234567"]
+    twins = [Searcher(CONNECT4, PythonUniform(), config, len(openings), seed=9) for _ in "ab"]
+    for searcher in twins:
+        for slot, moves in enumerate(openings):
+            searcher.set_root(slot, CONNECT4.play_sequence(moves)[0])
+        searcher.search(np.arange(len(openings)))
+    batched, single = twins
+    temperatures = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
+    step = batched.step(np.arange(len(openings)), temperatures)
+    for slot in range(len(openings)):
+        assert np.array_equal(step.visits[slot], single.visit_counts(slot))
+        solved = single.root_solved(slot)
+        assert step.proven[slot] == (solved is not None)
+        assert step.values[slot] == (single.value(slot) if solved is None else solved)
+        assert step.actions[slot] == single.choose(slot, temperatures[slot])
+    # Advancing every tree at once keeps the same subtrees as advancing them one by one.
+    next_states, finished = batched.advance_many(np.arange(len(openings)), step.actions)
+    for slot in range(len(openings)):
+        state = CONNECT4.play_sequence(openings[slot])[0]
+        child = CONNECT4.apply(state, int(step.actions[slot]))
+        assert np.array_equal(next_states[slot], child)
+        assert finished[slot] == CONNECT4.is_terminal(child)
+        if not finished[slot]:
+            single.advance(slot, int(step.actions[slot]), child)
+            assert np.array_equal(batched.visit_counts(slot), single.visit_counts(slot))

@@ -13,7 +13,10 @@ from zeroplay.network import NetworkConfig
 
 @dataclass(frozen=True)
 class SelfPlayConfig:
-    games_per_iteration: int = setting(64, 1)  # played at once: one network call a batch
+    games_per_iteration: int = setting(64, 1)
+    # Game slots searched together (one network call a batch of their leaves); a slot whose
+    # game ends starts the next at once. 0: all the iteration's games at once (lock-step).
+    parallel_games: int = setting(0, 0)
     simulations: int = setting(100, 1)
     c_puct: float = setting(1.5, 0, open_low=True)
     fpu_reduction: float = setting(0.25, 0, 2)
@@ -187,7 +190,8 @@ def validate(config: RunConfig) -> RunConfig:
     if config.gating.opening_moves >= game.max_game_length:
         raise ConfigError(f"[gating] opening_moves = {config.gating.opening_moves}: expected "
                           f"fewer than the {game.max_game_length} moves of a game")
-    searches = [("selfplay", config.selfplay.games_per_iteration, config.selfplay.simulations),
+    slots = config.selfplay.parallel_games or config.selfplay.games_per_iteration
+    searches = [("selfplay", slots, config.selfplay.simulations),
                 ("gating", config.gating.games, config.gating.simulations)]
     if config.evaluation.opponent and config.evaluation.games:
         searches.append(("evaluation", config.evaluation.games, config.evaluation.simulations))

@@ -394,3 +394,16 @@ def root_value(tree, b) -> float:
     if tree.visits[b, 0] == 0:
         return 0.0
     return -tree.value_sum[b, 0] / tree.visits[b, 0]
+
+
+@njit(cache=True)
+def root_outputs(tree, slots, temperatures, visits, values, proven, actions) -> None:
+    """The outcome of a search step for every tree in ``slots`` at once: root visit counts
+    by action, the root value (exact where proven), whether it is proven, and the move
+    chosen at ``temperatures[i]``."""
+    for i in range(slots.shape[0]):
+        b = slots[i]
+        root_visits(tree, b, visits[i])
+        values[i] = root_value(tree, b)
+        proven[i] = tree.solved[b, 0]
+        actions[i] = choose_action(tree, b, temperatures[i])

@@ -6,15 +6,25 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from games import Game
+from games import STATE_SIZE, Game
 from zeroplay import search, tree
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.evaluators import Evaluator
 from zeroplay.rng import make_seeds
+
+
+class StepOutput(NamedTuple):
+    """One search step's outcome for a batch of slots (row ``i`` is ``slots[i]``)."""
+
+    visits: np.ndarray  # (n, actions) int32: root visit counts
+    values: np.ndarray  # (n,) float64: root value for the side to move, exact where proven
+    proven: np.ndarray  # (n,) bool: the root's result is proven
+    actions: np.ndarray  # (n,) int64: the move chosen at each slot's temperature
 
 
 class SearchTooLargeError(UserError):
@@ -108,6 +118,8 @@ class Searcher:
         self._visits = np.zeros(game.num_actions, dtype=np.int32)
         self.num_trees = num_trees
         self.seconds = 0.0  # wall time inside search(), evaluator calls included
+        self.evaluator_calls = 0  # Python evaluator calls (batches of leaves) so far
+        self.leaves_evaluated = 0  # leaves in those calls
 
     # ---- roots ----------------------------------------------------------------------------
     def set_root(self, slot: int, state: np.ndarray) -> None:
@@ -152,6 +164,8 @@ class Searcher:
                                          self.params, self.leaves, planes)
             if count == 0:
                 return
+            self.evaluator_calls += 1
+            self.leaves_evaluated += count
             priors, values = self.evaluator.evaluate(
                 self.game,
                 self.leaves.planes[:count],
@@ -161,6 +175,29 @@ class Searcher:
             search.expand_and_backup(gid, self.tree, count, self.leaves,
                                      np.ascontiguousarray(priors, dtype=np.float32),
                                      np.ascontiguousarray(values, dtype=np.float32), self.params)
+
+    def step(self, slots: np.ndarray, temperatures: np.ndarray) -> StepOutput:
+        """Read the searched roots of ``slots`` in one compiled call (no per-slot calls)."""
+        slots = np.asarray(slots, dtype=np.int64)
+        n = len(slots)
+        out = StepOutput(np.zeros((n, self.game.num_actions), dtype=np.int32),
+                         np.zeros(n), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
+        search.root_outputs(self.tree, slots, np.asarray(temperatures, dtype=np.float64),
+                            *out)
+        return out
+
+    def advance_many(self, slots: np.ndarray,
+                     actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Play ``actions[i]`` in slot ``slots[i]`` (every tree in one compiled call): the
+        positions reached and whether each ended its game (those trees are left as they
+        were, for ``set_root`` to reuse)."""
+        slots = np.asarray(slots, dtype=np.int64)
+        next_states = np.zeros((len(slots), STATE_SIZE), dtype=np.int64)
+        finished = np.zeros(len(slots), dtype=np.bool_)
+        tree.advance_many(self.game.game_id, self.tree, slots,
+                          np.asarray(actions, dtype=np.int64), self.config.reuse_tree,
+                          next_states, finished)
+        return next_states, finished
 
     @property
     def failed_expansions(self) -> int:

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from games import Game
+from games import STATE_SIZE, Game
+from games.base import PLY
 from zeroplay.cache import CachedEvaluator
 from zeroplay.config import SearchConfig
 from zeroplay.runconfig import SelfPlayConfig
@@ -57,6 +58,12 @@ class SelfPlayStats:
     failed_expansions: int = 0  # leaves the trees had no room for (must stay 0)
     cache_lookups: int = 0  # leaves asked of the evaluation cache
     cache_hits: int = 0  # of which answered from it, without a network call
+    evaluator_calls: int = 0  # batches of leaves handed to the evaluator
+    leaves_evaluated: int = 0  # leaves in them (their mean size: the batch the network sees)
+
+    @property
+    def mean_batch(self) -> float:
+        return self.leaves_evaluated / max(1, self.evaluator_calls)
 
     @property
     def games_per_second(self) -> float:
@@ -80,63 +87,82 @@ def play_games(
     seed: int,
     on_game_end: Callable[[], None] | None = None,
 ) -> tuple[Samples, SelfPlayStats]:
+    """Play ``cfg.games_per_iteration`` games of self-play on ``cfg.parallel_games`` game
+    slots searched together (0: every game at once, in lock-step); a slot whose game ends
+    starts the next game at once, so the batch stays full until the last game has begun."""
     start = time.perf_counter()
     if cfg.cache_entries > 0:  # valid for this call: the network does not change within it
         evaluator = CachedEvaluator(evaluator, game, cfg.cache_entries)
     inference_before = getattr(evaluator, "seconds", 0.0)
     num_games = cfg.games_per_iteration
-    searcher = Searcher(game, evaluator, search_config(cfg), num_games, seed=seed)
+    pool = min(cfg.parallel_games or num_games, num_games)
+    searcher = Searcher(game, evaluator, search_config(cfg), pool, seed=seed)
     rng = np.random.default_rng(seed)
-    states = [game.initial_state() for _ in range(num_games)]
-    for slot in range(num_games):
-        searcher.set_root(slot, states[slot])
     may_resign = rng.random(num_games) >= cfg.no_resign_fraction
     would_resign_player = [0] * num_games
     history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float]]] = [
         [] for _ in range(num_games)
     ]
-    winners = [None] * num_games
+    winners: list[int | None] = [None] * num_games
     resigned = [False] * num_games
-    live = list(range(num_games))
-    while live:
-        searcher.search(np.array(live), add_noise=cfg.dirichlet_epsilon > 0)
-        still = []
-        for slot in live:
-            state = states[slot]
-            visits = searcher.visit_counts(slot).astype(np.float32)
-            player = game.to_move(state)
-            ply = int(state[2])
-            solved = searcher.root_solved(slot)
-            value = searcher.value(slot) if solved is None else float(solved)
-            history[slot].append((game.encode(state), game.legal_mask(state),
-                                  visits / visits.sum(), player, ply, value))
+    states = np.zeros((pool, STATE_SIZE), dtype=np.int64)
+    game_of = np.zeros(pool, dtype=np.int64)  # the game each slot is playing
+    started = 0
+
+    def begin(slot: int) -> None:
+        nonlocal started
+        game_of[slot], started = started, started + 1
+        states[slot] = game.initial_state()
+        searcher.set_root(slot, states[slot])
+
+    def end(slot: int, winner: int | None) -> bool:
+        """Record the result; True when the slot goes on with a new game."""
+        winners[game_of[slot]] = winner
+        if on_game_end:
+            on_game_end()
+        if started < num_games:
+            begin(slot)
+            return True
+        return False
+
+    for slot in range(pool):
+        begin(slot)
+    live = np.arange(pool)
+    while len(live):
+        searcher.search(live, add_noise=cfg.dirichlet_epsilon > 0)
+        temperatures = np.where(states[live, PLY] < cfg.temperature_moves, 1.0, 0.0)
+        step = searcher.step(live, temperatures)
+        moving, actions, still = [], [], []
+        for row, slot in enumerate(live):
+            state, index = states[slot], game_of[slot]
+            visits = step.visits[row].astype(np.float32)
+            player, value = game.to_move(state), float(step.values[row])
+            history[index].append((game.encode(state), game.legal_mask(state),
+                                   visits / visits.sum(), player, int(state[PLY]), value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
-                if may_resign[slot]:
-                    winners[slot] = 3 - player
-                    resigned[slot] = True
-                    if on_game_end:
-                        on_game_end()
+                if may_resign[index]:
+                    resigned[index] = True
+                    if end(slot, 3 - player):
+                        still.append(slot)
                     continue
-                if not would_resign_player[slot]:
-                    would_resign_player[slot] = player
-            temperature = 1.0 if ply < cfg.temperature_moves else 0.0
+                if not would_resign_player[index]:
+                    would_resign_player[index] = player
+            action = int(step.actions[row])
             if cfg.random_move_fraction > 0 and rng.random() < cfg.random_move_fraction:
                 action = int(rng.choice(np.flatnonzero(game.legal_mask(state))))
-            else:
-                action = searcher.choose(slot, temperature)
-            states[slot] = game.apply(state, action)
-            if game.is_terminal(states[slot]):
-                winners[slot] = game.winner(states[slot])
-                if on_game_end:
-                    on_game_end()
-                continue
-            searcher.advance(slot, action, states[slot])
-            still.append(slot)
-        live = still
+            moving.append(slot)
+            actions.append(action)
+        if moving:
+            next_states, finished = searcher.advance_many(np.array(moving), np.array(actions))
+            for slot, next_state, done in zip(moving, next_states, finished, strict=True):
+                states[slot] = next_state
+                if not done or end(slot, game.winner(next_state)):
+                    still.append(slot)
+        live = np.array(sorted(still), dtype=np.int64)
     parts = []
-    for slot in range(num_games):
-        planes, legal, policy, players, plies, values = zip(*history[slot], strict=True)
-        winner = winners[slot]
+    for index in range(num_games):
+        planes, legal, policy, players, plies, values = zip(*history[index], strict=True)
+        winner = winners[index]
         outcome = [0.0 if winner == 0 else (1.0 if p == winner else -1.0) for p in players]
         parts.append(Samples(np.stack(planes), np.stack(legal), np.stack(policy),
                              np.array(outcome, dtype=np.float32),
@@ -144,14 +170,13 @@ def play_games(
                              np.array(values, dtype=np.float32)))
     samples = Samples.concat(parts)
     false_resignations = sum(
-        1 for slot in range(num_games)
-        if would_resign_player[slot] and winners[slot] != 3 - would_resign_player[slot]
+        1 for index in range(num_games)
+        if would_resign_player[index] and winners[index] != 3 - would_resign_player[index]
     )
+    inference = getattr(evaluator, "seconds", 0.0) - inference_before
     stats = SelfPlayStats(
         games=num_games, positions=len(samples), seconds=time.perf_counter() - start,
-        inference_seconds=getattr(evaluator, "seconds", 0.0) - inference_before,
-        search_seconds=searcher.seconds - (getattr(evaluator, "seconds", 0.0)
-                                           - inference_before),
+        inference_seconds=inference, search_seconds=searcher.seconds - inference,
         wins_first=sum(w == 1 for w in winners), draws=sum(w == 0 for w in winners),
         wins_second=sum(w == 2 for w in winners), resignations=sum(resigned),
         false_resignations=false_resignations,
@@ -159,5 +184,7 @@ def play_games(
         failed_expansions=searcher.failed_expansions,
         cache_lookups=getattr(evaluator, "lookups", 0),
         cache_hits=getattr(evaluator, "hits", 0),
+        evaluator_calls=searcher.evaluator_calls,
+        leaves_evaluated=searcher.leaves_evaluated,
     )  # fmt: skip
     return samples, stats

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from games import dispatch
 from games.base import LAST_MOVER_WON, ONGOING, STATE_SIZE, STATUS
 
 
@@ -190,3 +191,21 @@ def advance(tree, b, action, next_state) -> None:
         reset_root(tree, b, next_state)
     else:
         reroot(tree, b, child)
+
+
+@njit(cache=True)
+def advance_many(game_id, tree, slots, actions, reuse, next_states, finished) -> None:
+    """Play ``actions[i]`` in the game of tree ``slots[i]``: write the position reached into
+    ``next_states[i]`` and whether it ends the game into ``finished[i]``; trees of games that
+    go on move their root there (keeping the subtree when ``reuse``)."""
+    for i in range(slots.shape[0]):
+        b = slots[i]
+        next_states[i, :] = tree.state[b, 0]
+        dispatch.apply_action(game_id, next_states[i], actions[i])
+        finished[i] = next_states[i, STATUS] != ONGOING
+        if finished[i]:
+            continue
+        if reuse:
+            advance(tree, b, actions[i], next_states[i])
+        else:
+            reset_root(tree, b, next_states[i])
