@@ -100,10 +100,12 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
     return len(openings) * simulations / _best_of(repeats, work)
 
 
-def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True) -> dict:
+def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True,
+                        slots: int = 0) -> dict:
     """Self-play with the default Connect Four configuration and the shipped network (an
     untrained one of the same shape where none is installed): positions a second, where the
-    wall time goes, and what the evaluation cache saves (``cache`` False turns it off)."""
+    wall time goes, and what the evaluation cache saves (``cache`` False turns it off).
+    ``slots`` > 0 plays twice the games on that many continuous slots instead of lock-step."""
     import torch
 
     from checkpoints import shipped_checkpoint
@@ -118,6 +120,9 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
         selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
     if not cache:
         selfplay = replace(selfplay, cache_entries=0)
+    if slots:
+        selfplay = replace(selfplay, parallel_games=slots,
+                           games_per_iteration=2 * selfplay.games_per_iteration)
     shipped = shipped_checkpoint("connect4")
     if shipped is not None:
         net, _ = load_checkpoint(shipped, CONNECT4)
@@ -131,6 +136,8 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
     other = stats.seconds - stats.inference_seconds - stats.search_seconds
     return {
         "games": stats.games,
+        "slots": selfplay.parallel_games or selfplay.games_per_iteration,
+        "mean_batch": stats.mean_batch,
         "simulations": selfplay.simulations,
         "network": "shipped connect4.pt" if shipped else "untrained, default shape",
         "cache_entries": selfplay.cache_entries,
@@ -175,6 +182,12 @@ def run(args: argparse.Namespace) -> int:
     report["selfplay_cache_speedup"] = (
         report["selfplay_connect4"]["positions_per_second"]
         / report["selfplay_connect4_no_cache"]["positions_per_second"])
+    # the same slots kept full: twice the games, a slot starting the next as one ends
+    slots = report["selfplay_connect4"]["slots"]
+    report["selfplay_connect4_continuous"] = selfplay_throughput(quick, slots=slots)
+    report["selfplay_continuous_speedup"] = (
+        report["selfplay_connect4_continuous"]["positions_per_second"]
+        / report["selfplay_connect4"]["positions_per_second"])
     if args.json:
         print(json.dumps(report))
         return 0
@@ -193,17 +206,21 @@ def run(args: argparse.Namespace) -> int:
                 print("             (not like for like: OpenSpiel's solver proves the small game "
                       "and stops its search early; zeroplay runs every simulation)")
     sp = report["selfplay_connect4"]
-    print(f"self-play, connect4, {sp['network']}, {sp['simulations']} sims, {sp['games']} "
-          "games at once:")
-    for key in ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache"):
+    print(f"self-play, connect4, {sp['network']}, {sp['simulations']} sims:")
+    for key in ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache",
+                "selfplay_connect4_continuous"):
         sp = report[key]
+        how = ("lock-step" if sp["slots"] == sp["games"] else "continuous")
+        print(f"  {sp['games']} games on {sp['slots']} slots ({how}), mean network batch "
+              f"{sp['mean_batch']:.1f}:")
         cache = "no cache" if sp["cache_hit_rate"] is None else (
             f"cache hits {sp['cache_hit_rate']:.1%}, "
             f"{sp['network_evaluations_per_position']:.0f} network evaluations a position")
-        print(f"  {sp['precision']:>8}, {cache}: {sp['positions_per_second']:.1f} positions/s;"
+        print(f"    {sp['precision']:>8}, {cache}: {sp['positions_per_second']:.1f} positions/s;"
               f" inference {sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
               f"other {sp['other_share']:.0%}; failed expansions {sp['failed_expansions']}")
     print(f"  automatic precision ({report['selfplay_connect4']['precision']}): "
           f"{report['selfplay_speedup_over_float32']:.2f}x float32; the cache: "
-          f"{report['selfplay_cache_speedup']:.2f}x")
+          f"{report['selfplay_cache_speedup']:.2f}x; continuous slots: "
+          f"{report['selfplay_continuous_speedup']:.2f}x")
     return 0
