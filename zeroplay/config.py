@@ -66,6 +66,13 @@ class SearchParams(NamedTuple):
     dirichlet_alpha: float
     dirichlet_epsilon: float
     virtual_loss: float
+    # Gumbel root search (``zeroplay.gumbel``); PUCT ignores these.
+    max_considered_actions: int
+    c_visit: float
+    c_scale: float
+
+
+SEARCH_MODES = ("puct", "gumbel")
 
 
 @dataclass(frozen=True)
@@ -90,6 +97,19 @@ class SearchConfig:
     # trees are searched (a single game against a network).
     min_batch_leaves: int = 1
     reuse_tree: bool = True
+    # "puct" (AlphaZero's) or "gumbel" (Gumbel root search with sequential halving,
+    # Danihelka et al. 2022): m = max_considered_actions root moves are sampled without
+    # replacement, and sigma(q) = (c_visit + max visits) * c_scale * q scales values.
+    search: str = "puct"
+    max_considered_actions: int = 16
+    c_visit: float = 50.0
+    c_scale: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.search not in SEARCH_MODES:
+            raise ValueError(f"search {self.search!r}: expected one of {', '.join(SEARCH_MODES)}")
+        if self.max_considered_actions < 1:
+            raise ValueError(f"max_considered_actions {self.max_considered_actions}: expected >= 1")
 
     def params(self, typical_legal_moves: float) -> SearchParams:
         alpha = self.dirichlet_alpha
@@ -102,6 +122,9 @@ class SearchConfig:
             float(alpha),
             float(self.dirichlet_epsilon),
             float(self.virtual_loss),
+            int(self.max_considered_actions),
+            float(self.c_visit),
+            float(self.c_scale),
         )
 
     def with_(self, **changes) -> SearchConfig:

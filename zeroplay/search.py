@@ -158,6 +158,18 @@ def _walk(tree, b, params) -> int:
     return node
 
 
+@njit(cache=True, inline="always")
+def hand_out(game_id, tree, b, leaf, leaves, row, encode_planes) -> None:
+    """Mark ``leaf`` pending and write it to row ``row`` of ``leaves`` for the evaluator."""
+    tree.pending[b, leaf] = True
+    leaves.tree[row] = b
+    leaves.node[row] = leaf
+    leaves.state[row, :] = tree.state[b, leaf]
+    dispatch.legal_mask(game_id, tree.state[b, leaf], leaves.legal[row])
+    if encode_planes:
+        dispatch.encode(game_id, tree.state[b, leaf], leaves.planes[row])
+
+
 @njit(cache=True)
 def select_leaves(game_id, tree, slots, target, leaves_per_tree, params, leaves, encode_planes):
     """Gather up to ``leaves_per_tree`` leaves from each tree in ``slots`` that has not yet
@@ -175,13 +187,7 @@ def select_leaves(game_id, tree, slots, target, leaves_per_tree, params, leaves,
             if tree.pending[b, leaf]:
                 _undo_virtual_loss(tree, b, leaf, params)  # already waiting: batch is full
                 break
-            tree.pending[b, leaf] = True
-            leaves.tree[count] = b
-            leaves.node[count] = leaf
-            leaves.state[count, :] = tree.state[b, leaf]
-            dispatch.legal_mask(game_id, tree.state[b, leaf], leaves.legal[count])
-            if encode_planes:
-                dispatch.encode(game_id, tree.state[b, leaf], leaves.planes[count])
+            hand_out(game_id, tree, b, leaf, leaves, count, encode_planes)
             count += 1
             taken += 1
             if leaf == 0:

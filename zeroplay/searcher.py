@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from games import Game
-from zeroplay import search, tree
+from zeroplay import gumbel, search, tree
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.evaluators import Evaluator
@@ -79,7 +79,8 @@ def announce_first_compile() -> None:
 
 
 class Searcher:
-    """Runs batched PUCT searches over ``num_trees`` game slots with one evaluator.
+    """Runs batched searches over ``num_trees`` game slots with one evaluator: PUCT, or
+    Gumbel root search when ``config.search == "gumbel"`` (``zeroplay.gumbel``).
 
     The interpreter does a constant amount of work per batch of leaves: all tree walking,
     expansion and backup happens in compiled code (``zeroplay.search``).
@@ -106,6 +107,10 @@ class Searcher:
             batch, game.num_actions, (game.num_planes, *game.board_shape)
         )
         self._visits = np.zeros(game.num_actions, dtype=np.int32)
+        self.gumbel = None
+        if config.search == "gumbel":
+            self.gumbel = gumbel.make_gumbel_state(num_trees, game.num_actions,
+                                                   config.simulations)
         self.num_trees = num_trees
         self.seconds = 0.0  # wall time inside search(), evaluator calls included
 
@@ -136,20 +141,37 @@ class Searcher:
         if target > self.config.simulations:
             raise ValueError(f"{target} simulations: the trees are sized for at most "
                              f"{self.config.simulations}")
-        leaves_per_tree = max(1, self.config.leaves_per_tree,
-                              -(-self.config.min_batch_leaves // max(1, len(slots))))
-        search.begin_search(self.tree, slots, add_noise, self.params, target,
-                            self.game.num_actions)
         kind = self.evaluator.compiled_kind
         gid = self.game.game_id
-        if kind is not None:
-            search.run_compiled(gid, kind, self.tree, slots, target, leaves_per_tree,
-                                self.params, self.leaves)
-            return
         planes = bool(self.evaluator.needs_planes)
+        gs = self.gumbel
+        if gs is not None:
+            # One leaf a tree per evaluator call: the halving schedule is sequential.
+            gumbel.begin_search(self.tree, gs, slots, add_noise, self.params, target,
+                                self.game.num_actions)
+            if kind is not None:
+                gumbel.run_compiled(gid, kind, self.tree, gs, slots, target, self.params,
+                                    self.leaves)
+                return
+
+            def select() -> int:
+                return gumbel.select_leaves(gid, self.tree, gs, slots, target, self.params,
+                                            self.leaves, planes)
+        else:
+            leaves_per_tree = max(1, self.config.leaves_per_tree,
+                                  -(-self.config.min_batch_leaves // max(1, len(slots))))
+            search.begin_search(self.tree, slots, add_noise, self.params, target,
+                                self.game.num_actions)
+            if kind is not None:
+                search.run_compiled(gid, kind, self.tree, slots, target, leaves_per_tree,
+                                    self.params, self.leaves)
+                return
+
+            def select() -> int:
+                return search.select_leaves(gid, self.tree, slots, target, leaves_per_tree,
+                                            self.params, self.leaves, planes)
         while True:
-            count = search.select_leaves(gid, self.tree, slots, target, leaves_per_tree,
-                                         self.params, self.leaves, planes)
+            count = select()
             if count == 0:
                 return
             priors, values = self.evaluator.evaluate(
@@ -170,7 +192,18 @@ class Searcher:
 
     # ---- results --------------------------------------------------------------------------
     def choose(self, slot: int, temperature: float = 0.0) -> int:
+        """The move to play. Gumbel search ignores ``temperature``: its Gumbel draw already
+        samples (the final choice is a sample from the improved policy, in the limit)."""
+        if self.gumbel is not None:
+            return int(gumbel.choose_action(self.tree, self.gumbel, slot, self.params))
         return int(search.choose_action(self.tree, slot, temperature))
+
+    def improved_policy(self, slot: int) -> np.ndarray:
+        """``softmax(logits + sigma(completed Q))`` over the root's moves (Gumbel search's
+        policy target; defined for a PUCT tree too), indexed by action."""
+        out = np.zeros(self.game.num_actions, dtype=np.float64)
+        gumbel.improved_policy(self.tree, slot, self.params, out)
+        return out
 
     def visit_counts(self, slot: int) -> np.ndarray:
         visits = np.zeros(self.game.num_actions, dtype=np.int64)

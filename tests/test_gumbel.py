@@ -1,0 +1,221 @@
+"""Gumbel root search: the halving budget, choices under a perfect value function, the
+improved policy, batching, and proven results at the root."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from games import CONNECT4, TICTACTOE
+from zeroplay import gumbel
+from zeroplay.config import SearchConfig
+from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.perfect import Solver, solve_all
+from zeroplay.searcher import Searcher
+
+
+class PerfectTicTacToe:
+    """Uniform priors and the exact minimax value of each leaf (called from Python)."""
+
+    compiled_kind = None
+    needs_planes = False
+
+    def __init__(self):
+        self.solver = Solver(TICTACTOE)
+
+    def evaluate(self, game, planes, legal, states):
+        priors = (legal / legal.sum(axis=1, keepdims=True)).astype(np.float32)
+        values = np.array([self.solver.value(s) for s in states], dtype=np.float32)
+        return priors, values
+
+
+class PythonUniform:
+    compiled_kind = None
+    needs_planes = False
+
+    def evaluate(self, game, planes, legal, states):
+        return UniformEvaluator().evaluate(game, planes, legal, states)
+
+
+def gumbel_config(simulations: int, m: int, **changes) -> SearchConfig:
+    return SearchConfig(simulations=simulations, search="gumbel", max_considered_actions=m,
+                        **changes)
+
+
+def considered_actions(searcher: Searcher, slot: int = 0) -> list[int]:
+    tree = searcher.tree
+    start = tree.first_child[slot, 0]
+    count = tree.num_children[slot, 0]
+    return [int(tree.action[slot, start + i]) for i in range(count)
+            if searcher.gumbel.considered[slot, i]]
+
+
+def root_child_solved(searcher: Searcher, action: int) -> int | None:
+    """The proven value of a root move for the side to move at the root, or None."""
+    tree = searcher.tree
+    start = tree.first_child[0, 0]
+    for child in range(start, start + tree.num_children[0, 0]):
+        if tree.action[0, child] == action:
+            return int(tree.solved_value[0, child]) if tree.solved[0, child] else None
+    raise AssertionError(f"no root child for action {action}")
+
+
+def search_once(game, state, evaluator, config, seed=0) -> Searcher:
+    searcher = Searcher(game, evaluator, config, 1, seed=seed)
+    searcher.set_root(0, state)
+    searcher.search(np.array([0]))
+    return searcher
+
+
+# Positions whose moves do not all have the same value: the choice matters. No immediate
+# win: a proven root would decide the move without the halving.
+def _contested():
+    positions = []
+    for p in solve_all(TICTACTOE):
+        values = p.action_values[p.legal]
+        if len(set(values.tolist())) > 1 and p.legal.sum() >= 3:
+            immediate = any(TICTACTOE.is_terminal(TICTACTOE.apply(p.state, int(a)))
+                            for a in np.flatnonzero(p.legal))
+            if not immediate:
+                positions.append(p)
+    return positions[::40]
+
+
+CONTESTED = _contested()
+
+
+def test_schedule_is_mctx_sequential_halving():
+    out = np.zeros(8, dtype=np.int32)
+    # m=4, n=8: 2 phases; 8 // (2 * 4) = 1 visit each to 4, then 8 // (2 * 2) = 2 to 2.
+    gumbel.considered_visits(4, 8, out)
+    assert out.tolist() == [0, 0, 0, 0, 1, 1, 2, 2]
+    out = np.zeros(2, dtype=np.int32)
+    gumbel.considered_visits(2, 2, out)
+    assert out.tolist() == [0, 0]
+    out = np.zeros(20, dtype=np.int32)
+    # m=3, n=20: 20 // (2 * 3) = 3 rounds of 3, then 20 // 4 = 5 rounds of 2 (11 left: 5.5).
+    gumbel.considered_visits(3, 20, out)
+    assert out.tolist() == [0] * 3 + [1] * 3 + [2] * 3 + [3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8]
+
+
+@pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
+@pytest.mark.parametrize("m", [2, 3, 7])
+@pytest.mark.parametrize("n", [2, 8, 32, 100])
+def test_halving_spends_exactly_the_budget(game, m, n):
+    evaluator = UniformEvaluator() if n > 8 else PythonUniform()
+    searcher = Searcher(game, evaluator, gumbel_config(n, m), 1, seed=n + m)
+    state = game.initial_state()
+    searcher.set_root(0, state)
+    searcher.search(np.array([0]))
+    visits = searcher.visit_counts(0)
+    assert visits.sum() == n
+    # Only the considered moves were visited, each at least once (the first phase) when the
+    # budget allows.
+    considered = considered_actions(searcher)
+    assert len(considered) == m
+    visited = set(np.flatnonzero(visits).tolist())
+    assert visited <= set(considered)
+    assert len(visited) == min(m, n)
+    # Tree reuse: the next search adds exactly n root visits again.
+    action = searcher.choose(0)
+    child = game.apply(state, action)
+    searcher.advance(0, action, child)
+    before = searcher.tree.visits[0, 0]
+    searcher.search(np.array([0]))
+    if not searcher.tree.solved[0, 0]:
+        assert searcher.tree.visits[0, 0] - before == n
+    assert searcher.visit_counts(0).sum() - (before - 1) == n
+
+
+@pytest.mark.parametrize("m,n", [(2, 2), (3, 3), (4, 4), (7, 7)])
+def test_perfect_values_pick_the_best_considered_move(m, n):
+    # n = m: one visit per candidate, so each q is the exact value (deeper visits would mix
+    # in replies the search has not yet judged). c_scale 1: a value step outweighs any
+    # plausible Gumbel gap (e^-50 odds).
+    config = gumbel_config(n, m, c_scale=1.0)
+    checked = 0
+    for p in CONTESTED:
+        for seed in range(3):
+            searcher = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
+            considered = considered_actions(searcher)
+            best_value = max(p.action_values[a] for a in considered)
+            chosen = searcher.choose(0)
+            if chosen in considered:
+                assert p.action_values[chosen] == best_value, (p.moves, considered, chosen)
+            else:
+                # Every candidate was proven lost (its expansion showed a reply that wins at
+                # once): another move is played, never worse.
+                assert all(root_child_solved(searcher, a) == -1 for a in considered)
+                assert p.action_values[chosen] >= best_value
+            checked += len({p.action_values[a] for a in considered}) > 1
+    assert checked >= 20  # enough cases where the two candidates differed
+
+
+def test_improved_policy_moves_mass_to_the_better_move():
+    config = gumbel_config(2, 2)
+    checked = 0
+    for p in CONTESTED:
+        for seed in range(3):
+            searcher = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
+            a, b = considered_actions(searcher)
+            if p.action_values[a] == p.action_values[b]:
+                continue
+            hi, lo = (a, b) if p.action_values[a] > p.action_values[b] else (b, a)
+            policy = searcher.improved_policy(0)
+            prior = 1.0 / p.legal.sum()
+            assert policy[hi] > prior > policy[lo]
+            assert policy.sum() == pytest.approx(1.0)
+            assert np.all(policy[~p.legal] == 0)
+            checked += 1
+    assert checked >= 10
+
+
+@pytest.mark.parametrize("evaluator", ["rollout", "perfect"])
+def test_batched_equals_separate_searches(evaluator):
+    if evaluator == "rollout":
+        game, openings, make = CONNECT4, ["", "4", "4453", "1234567"], RolloutEvaluator
+    else:
+        game, openings, make = TICTACTOE, ["", "5", "51", "159"], PerfectTicTacToe
+    config = gumbel_config(40, 4)
+    batched = Searcher(game, make(), config, len(openings), seed=7)
+    seeds = batched.tree.rng.copy()
+    for slot, moves in enumerate(openings):
+        batched.set_root(slot, game.play_sequence(moves)[0])
+    batched.search(np.arange(len(openings)))
+    for slot, moves in enumerate(openings):
+        alone = Searcher(game, make(), config, 1)
+        alone.tree.rng[0] = seeds[slot]
+        alone.set_root(0, game.play_sequence(moves)[0])
+        alone.search(np.array([0]))
+        assert np.array_equal(alone.visit_counts(0), batched.visit_counts(slot)), moves
+        assert np.array_equal(alone.improved_policy(0), batched.improved_policy(slot))
+        assert alone.choose(0) == batched.choose(slot)
+
+
+@pytest.mark.parametrize("moves,win", [("121212", 0), ("445566", None)])
+def test_proven_win_at_the_root_is_played(moves, win):
+    state, _ = CONNECT4.play_sequence(moves)
+    wins = {a for a in np.flatnonzero(CONNECT4.legal_mask(state))
+            if CONNECT4.is_terminal(CONNECT4.apply(state, int(a)))}
+    assert win is None or wins == {win}
+    for seed in range(12):
+        # m=2 of 7 moves: the winning move is often not a candidate, and must still be played.
+        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(8, 2), seed)
+        assert searcher.choose(0) in wins
+
+
+def test_proven_loss_is_avoided_when_another_move_exists():
+    # "12131": the opponent threatens column 1; every other move loses at once.
+    state, _ = CONNECT4.play_sequence("12131")
+    for seed in range(12):
+        # Every move considered and visited: the six losses get proven, the block is played.
+        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 7), seed)
+        assert searcher.choose(0) == 0
+        # Two candidates: whatever is played is not a move the search proved lost.
+        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 2), seed)
+        assert root_child_solved(searcher, searcher.choose(0)) != -1
+
+
+def test_search_mode_is_checked():
+    with pytest.raises(ValueError, match="search"):
+        SearchConfig(search="alphabeta")
