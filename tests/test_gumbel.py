@@ -170,6 +170,43 @@ def test_improved_policy_moves_mass_to_the_better_move():
     assert checked >= 10
 
 
+def reference_improved_policy(searcher: Searcher, slot: int) -> np.ndarray:
+    """The paper's eq. 33 and softmax(logits + sigma(completed Q)) in numpy, from the tree."""
+    tree, config = searcher.tree, searcher.config
+    start, count = tree.first_child[slot, 0], tree.num_children[slot, 0]
+    kids = slice(start, start + count)
+    visits = tree.visits[slot, kids].astype(np.float64)
+    sums = tree.value_sum[slot, kids]
+    prior = tree.prior[slot, kids].astype(np.float64)
+    own = tree.visits[slot, 0] - visits.sum()
+    v_hat = (-tree.value_sum[slot, 0] - sums.sum()) / own
+    seen = visits > 0
+    q = np.where(seen, sums / np.maximum(visits, 1), 0.0)
+    v_mix = (v_hat + visits.sum() * (prior[seen] * q[seen]).sum() / prior[seen].sum()) / (
+        1 + visits.sum())
+    completed = np.where(seen, q, v_mix)
+    solved = tree.solved[slot, kids]
+    completed = np.where(solved, tree.solved_value[slot, kids], completed)
+    z = np.log(prior) + (config.c_visit + visits.max()) * config.c_scale * completed
+    policy = np.exp(z - z.max())
+    out = np.zeros(searcher.game.num_actions)
+    out[tree.action[slot, kids]] = policy / policy.sum()
+    return out
+
+
+@pytest.mark.parametrize("m,n", [(3, 12), (7, 60)])
+def test_improved_policy_matches_the_papers_formula(m, n):
+    # Rollout values: the root's own value is not 0, and with m < 7 some moves are unvisited
+    # (they get v_mix).
+    for moves in ["", "44", "4453"]:
+        state, _ = CONNECT4.play_sequence(moves)
+        searcher = search_once(CONNECT4, state, RolloutEvaluator(), gumbel_config(n, m), 3)
+        assert (searcher.visit_counts(0) == 0).sum() >= 7 - m
+        expected = reference_improved_policy(searcher, 0)
+        np.testing.assert_allclose(searcher.improved_policy(0), expected, rtol=1e-9,
+                                   atol=1e-12)
+
+
 @pytest.mark.parametrize("evaluator", ["rollout", "perfect"])
 def test_batched_equals_separate_searches(evaluator):
     if evaluator == "rollout":
