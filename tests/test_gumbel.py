@@ -256,3 +256,25 @@ def test_proven_loss_is_avoided_when_another_move_exists():
 def test_search_mode_is_checked():
     with pytest.raises(ValueError, match="search"):
         SearchConfig(search="alphabeta")
+
+
+def test_agents_and_cli_take_the_search_mode():
+    from zeroplay import cli
+    from zeroplay.agents import AgentSpecError, make_agent
+
+    agent = make_agent("mcts:40", TICTACTOE, seed=1, search="gumbel")
+    assert agent.config.search == "gumbel" and "gumbel" in agent.name
+    state, _ = TICTACTOE.play_sequence("1425")  # X to move: 3 wins at once
+    seen = []
+    analysis = agent.analyze(state, progress=seen.append)
+    assert analysis.best == 2 and analysis.proven
+    assert seen == [1.0]  # one search: the halving plans the whole budget
+    assert analysis.policy.sum() == pytest.approx(1.0)
+    assert make_agent("mcts:40", TICTACTOE).config.search == "puct"
+    with pytest.raises(AgentSpecError, match="--search"):
+        make_agent("mcts:40", TICTACTOE, search="alphabeta")
+    for command in (["analyze", "--game", "tictactoe"], ["eval", "random", "--game", "tictactoe"],
+                    ["arena", "random", "--game", "tictactoe"],
+                    ["play", "--game", "tictactoe"]):
+        args = cli.build_parser().parse_args([*command, "--search", "gumbel"])
+        assert args.search == "gumbel"

@@ -18,7 +18,7 @@ import numpy as np
 
 from games import Game
 from zeroplay.errors import UserError
-from zeroplay.names import AGENT_HELP
+from zeroplay.names import AGENT_HELP, SEARCH_MODES
 
 
 class AgentSpecError(UserError):
@@ -140,7 +140,8 @@ ILLEGAL_SCORE = -1000  # PerfectAgent.move_scores where a move is illegal
 
 
 class SearchAgent(Agent):
-    """PUCT search with any evaluator; one tree per concurrent game, reused between moves."""
+    """PUCT or Gumbel search with any evaluator; one tree per concurrent game, reused
+    between moves."""
 
     def __init__(self, game: Game, evaluator, config, seed: int | None = None, name: str = ""):
         super().__init__(game)
@@ -192,8 +193,11 @@ class SearchAgent(Agent):
         self._place_roots([0], [state])
         slot = np.array([0])
         total = self.config.simulations
-        if progress is None:
+        if progress is None or self.config.search == "gumbel":
+            # Gumbel's halving plans the whole budget at once: no chunks.
             self.searcher.search(slot)
+            if progress is not None:
+                progress(1.0)
         else:
             chunk = max(1, total // 20)
             for done in range(0, total, chunk):
@@ -203,7 +207,11 @@ class SearchAgent(Agent):
         best = self.searcher.choose(0, self.temperature)
         solved = self.searcher.root_solved(0)
         value = self.searcher.value(0) if solved is None else float(solved)
-        analysis = Analysis(best=best, policy=visits / max(1, visits.sum()), value=value,
+        if self.config.search == "gumbel":
+            policy = self.searcher.improved_policy(0)  # Gumbel's policy output
+        else:
+            policy = visits / max(1, visits.sum())
+        analysis = Analysis(best=best, policy=policy, value=value,
                             visits=visits, proven=solved is not None, simulations=total)
         if hasattr(self.evaluator, "policy_value"):
             analysis.network_policy, analysis.network_value = self.evaluator.policy_value(
@@ -211,12 +219,14 @@ class SearchAgent(Agent):
         return analysis
 
 
-def rollout_mcts(game: Game, simulations: int, seed: int | None = None) -> SearchAgent:
+def rollout_mcts(game: Game, simulations: int, seed: int | None = None,
+                 search: str | None = None) -> SearchAgent:
     from zeroplay.config import ROLLOUT_SEARCH
     from zeroplay.evaluators import RolloutEvaluator
 
-    config = ROLLOUT_SEARCH.with_(simulations=simulations)
-    return SearchAgent(game, RolloutEvaluator(), config, seed, name=f"mcts:{simulations}")
+    config = ROLLOUT_SEARCH.with_(simulations=simulations, search=search or "puct")
+    name = f"mcts:{simulations}" + (f" ({search})" if search == "gumbel" else "")
+    return SearchAgent(game, RolloutEvaluator(), config, seed, name=name)
 
 
 class PolicyAgent(Agent):
@@ -239,9 +249,10 @@ NETWORK_MIN_BATCH = 8
 
 def network_agent(path: str, game: Game, seed: int | None = None,
                   simulations: int | None = None,
-                  rollout_weight: float | None = None) -> Agent:
-    """A checkpoint as an agent: PUCT search guided by the network (its leaf values mixed
-    with random playouts by ``rollout_weight``), or the raw policy (``simulations == 0``)."""
+                  rollout_weight: float | None = None, search: str | None = None) -> Agent:
+    """A checkpoint as an agent: PUCT (or ``search="gumbel"``: Gumbel) search guided by the
+    network (its leaf values mixed with random playouts by ``rollout_weight``), or the raw
+    policy (``simulations == 0``)."""
     from zeroplay.checkpoint import CheckpointError, load_checkpoint
     from zeroplay.config import SearchConfig
     from zeroplay.evaluators import MixedEvaluator
@@ -262,9 +273,12 @@ def network_agent(path: str, game: Game, seed: int | None = None,
         name += f" ({sims} sims, rollout weight {weight:g})"
     else:
         name += f" ({sims} sims)"
+    search = search or "puct"
+    if search != "puct":
+        name = name[:-1] + f", {search})"
     # At least 8 leaves per network call (virtual loss within a tree when few games are
     # searched) keep a single game from paying one forward pass per simulation.
-    config = SearchConfig(simulations=sims, min_batch_leaves=NETWORK_MIN_BATCH)
+    config = SearchConfig(simulations=sims, min_batch_leaves=NETWORK_MIN_BATCH, search=search)
     return SearchAgent(game, evaluator, config, seed, name=name)
 
 
@@ -284,6 +298,7 @@ def default_agent_spec(game: Game) -> str:
 def make_agent(
     spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None,
     rollout_weight: float | None = None, time_limit: float | None = None,
+    search: str | None = None,
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
@@ -292,6 +307,8 @@ def make_agent(
     (``--rollout-weight``) is checkpoint agents' share of playouts in leaf values (None: the
     game's default). ``time_limit`` (``--time``) is the seconds a move that ``perfect``
     gives its solver before the shipped network's search plays instead (default 1).
+    ``search`` (``--search``) is the tree search of checkpoint and ``mcts`` agents:
+    ``"puct"`` (None: the default) or ``"gumbel"``.
     ``None`` is the default agent for the game (the shipped checkpoint).
     """
     spec = (spec or default_agent_spec(game)).strip()
@@ -300,8 +317,10 @@ def make_agent(
     if rollout_weight is not None and not 0.0 <= rollout_weight <= 1.0:
         raise AgentSpecError(
             f"--rollout-weight {rollout_weight:g}: expected a number from 0 to 1")
+    if search is not None and search not in SEARCH_MODES:
+        raise AgentSpecError(f"--search {search}: expected one of {', '.join(SEARCH_MODES)}")
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
-        return network_agent(spec, game, seed, simulations, rollout_weight)
+        return network_agent(spec, game, seed, simulations, rollout_weight, search)
     if simulations == 0:
         raise AgentSpecError("--sims 0 (the raw network) needs a checkpoint agent")
     if spec == "random":
@@ -311,7 +330,8 @@ def make_agent(
             raise AgentSpecError(f"'perfect' has no solver for {game.name}")
         fallback = None
         if game.name == "connect4":  # the solver may not finish in time: the network plays
-            fallback = make_agent(None, game, seed, simulations, rollout_weight)
+            fallback = make_agent(None, game, seed, simulations, rollout_weight,
+                                  search=search)
         return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback)
     if spec.startswith("mcts"):
         count = spec[4:].lstrip(":")
@@ -319,5 +339,6 @@ def make_agent(
             raise AgentSpecError(f"bad agent {spec!r}: expected mcts:N with N >= 1")
         # An explicit mcts:N keeps its N (so `arena PATH mcts:1000 --sims 800` changes only
         # the checkpoint); a bare "mcts" takes --sims, or 1000.
-        return rollout_mcts(game, int(count) if count else (simulations or 1000), seed)
+        return rollout_mcts(game, int(count) if count else (simulations or 1000), seed,
+                            search)
     raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP})")

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from zeroplay import __version__
 from zeroplay.errors import UserError
-from zeroplay.names import AGENT_HELP, GAME_NAMES, PRECISIONS
+from zeroplay.names import AGENT_HELP, GAME_NAMES, PRECISIONS, SEARCH_MODES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -241,6 +241,9 @@ def _add_sims(parser: argparse.ArgumentParser) -> None:
                         help="checkpoint agents: leaf value = (1-W) x network value + W x "
                         "mean of 4 random playouts (default 0.5 for connect4, 0 for "
                         "tictactoe; 0 = the network alone)")
+    parser.add_argument("--search", choices=SEARCH_MODES, default=None,
+                        help="tree search of checkpoint and mcts agents: puct (AlphaZero's, "
+                        "the default) or gumbel (Gumbel root search with sequential halving)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

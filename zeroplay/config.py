@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
+from zeroplay.names import SEARCH_MODES
+
 # ---- settings with their allowed ranges ----------------------------------------------------
 
 
@@ -70,9 +72,6 @@ class SearchParams(NamedTuple):
     max_considered_actions: int
     c_visit: float
     c_scale: float
-
-
-SEARCH_MODES = ("puct", "gumbel")
 
 
 @dataclass(frozen=True)

@@ -10,3 +10,6 @@ AGENT_HELP = (
 
 # The network's number formats (``zeroplay.network.compute_dtype``); "auto" picks by hardware.
 PRECISIONS = ("auto", "float32", "bfloat16")
+
+# Tree searches (``SearchConfig.search``): AlphaZero's PUCT, Gumbel root search.
+SEARCH_MODES = ("puct", "gumbel")
