@@ -1,0 +1,61 @@
+"""Gumbel root search against PUCT with the same network (Connect Four, network alone).
+
+    python benchmarks/gumbel_vs_puct.py [--checkpoint checkpoints/connect4.pt] [--games 200]
+        [--pairings 32:32,64:200] [--rollout-weight 0] [--seed 0] [--json]
+
+Each pairing ``G:P`` plays Gumbel at G simulations a move (agent A) against PUCT at P
+(agent B): ``--games`` games, colours alternating, each colour-swapped pair from its own
+2-move random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from games import CONNECT4
+from zeroplay.agents import make_agent
+from zeroplay.arena import MatchResult, play_match
+
+
+def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
+          rollout_weight: float, seed: int) -> tuple[MatchResult, float]:
+    """Gumbel at ``gumbel_sims`` against PUCT at ``puct_sims``; the result and seconds."""
+    gumbel = make_agent(checkpoint, CONNECT4, seed=seed, simulations=gumbel_sims,
+                        rollout_weight=rollout_weight, search="gumbel")
+    puct = make_agent(checkpoint, CONNECT4, seed=seed + 1, simulations=puct_sims,
+                      rollout_weight=rollout_weight, search="puct")
+    start = time.perf_counter()
+    result = play_match(CONNECT4, gumbel, puct, games, opening_plies=2, seed=seed)
+    return result, time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoint", default="checkpoints/connect4.pt")
+    parser.add_argument("--games", type=int, default=200)
+    parser.add_argument("--pairings", default="32:32,64:200",
+                        help="comma-separated GUMBEL_SIMS:PUCT_SIMS")
+    parser.add_argument("--rollout-weight", type=float, default=0.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    rows = []
+    for pairing in args.pairings.split(","):
+        g, p = (int(x) for x in pairing.split(":"))
+        result, seconds = match(args.checkpoint, g, p, args.games, args.rollout_weight,
+                                args.seed)
+        row = {"gumbel_sims": g, "puct_sims": p, "seconds": round(seconds, 1),
+               **result.as_dict()}
+        rows.append(row)
+        if not args.json:
+            elo = "n/a" if result.elo is None else f"{result.elo:+.0f}"
+            print(f"gumbel {g} vs puct {p}: {result.wins}-{result.draws}-{result.losses} "
+                  f"(score {result.score:.3f}, Elo {elo}) in {seconds:.0f} s", flush=True)
+    if args.json:
+        print(json.dumps(rows))
+
+
+if __name__ == "__main__":
+    main()
