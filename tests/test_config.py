@@ -28,6 +28,7 @@ BAD_VALUES = {
     ("selfplay", "random_move_fraction"): 1.0,
     ("selfplay", "resign_threshold"): -2.0,
     ("selfplay", "no_resign_fraction"): 1.01,
+    ("selfplay", "max_considered_actions"): 0,
     ("training", "batch_size"): 0,
     ("training", "steps_per_iteration"): 0,
     ("training", "learning_rate"): 0.0,

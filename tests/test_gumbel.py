@@ -278,3 +278,28 @@ def test_agents_and_cli_take_the_search_mode():
                     ["play", "--game", "tictactoe"]):
         args = cli.build_parser().parse_args([*command, "--search", "gumbel"])
         assert args.search == "gumbel"
+
+
+def test_gumbel_self_play_records_the_improved_policy():
+    from zeroplay.runconfig import SelfPlayConfig
+    from zeroplay.selfplay import play_games
+
+    cfg = SelfPlayConfig(games_per_iteration=3, simulations=12, search="gumbel",
+                         max_considered_actions=4)
+    samples, stats = play_games(TICTACTOE, UniformEvaluator(), cfg, seed=2)
+    assert stats.games == 3 and stats.failed_expansions == 0
+    np.testing.assert_allclose(samples.policy.sum(axis=1), 1.0, rtol=1e-5)
+    assert np.all(samples.policy[~samples.legal] == 0)
+    # Not visit fractions: unvisited moves keep some mass (12 simulations, 4 candidates).
+    first = samples.policy[0]
+    assert np.all(first[samples.legal[0]] > 0)
+
+
+def test_run_config_checks_the_search_mode():
+    from zeroplay.runconfig import ConfigError, from_toml, to_toml, validate
+
+    config = from_toml('[selfplay]\nsearch = "gumbel"\n', "tictactoe")
+    assert validate(config).selfplay.search == "gumbel"
+    assert from_toml(to_toml(config), "tictactoe") == config  # the run folder's copy
+    with pytest.raises(ConfigError, match="search"):
+        validate(from_toml('[selfplay]\nsearch = "alphabeta"\n', "tictactoe"))

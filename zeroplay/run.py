@@ -104,13 +104,20 @@ def _load_buffer(path: Path) -> tuple[Samples, np.ndarray]:
 
 
 def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int,
-                 precision: str = "auto") -> SearchAgent:
-    config = SearchConfig(simulations=simulations)
+                 precision: str = "auto", search: str = "puct",
+                 max_considered_actions: int = 16) -> SearchAgent:
+    config = SearchConfig(simulations=simulations, search=search,
+                          max_considered_actions=max_considered_actions)
     return SearchAgent(game, NetworkEvaluator(net, precision=precision), config, seed,
                        name="network")
 
 
 class Run:
+    def _search_mode(self) -> dict:
+        """Gating and evaluation agents search as self-play does (PUCT or Gumbel)."""
+        sp = self.config.selfplay
+        return {"search": sp.search, "max_considered_actions": sp.max_considered_actions}
+
     def __init__(self, folder: Path, config: RunConfig, device: torch.device, quiet: bool,
                  precision: str = "auto"):
         self.folder = Path(folder)
@@ -259,8 +266,10 @@ class Run:
         with self._bar(gate.games, f"{label} arena") as bar:
             result = play_match(
                 self.game,
-                gating_agent(self.game, latest, gate.simulations, seed, self.precision),
-                gating_agent(self.game, best, gate.simulations, seed + 1, self.precision),
+                gating_agent(self.game, latest, gate.simulations, seed, self.precision,
+                             **self._search_mode()),
+                gating_agent(self.game, best, gate.simulations, seed + 1, self.precision,
+                             **self._search_mode()),
                 gate.games, opening_plies=gate.opening_moves, seed=seed,
                 on_game_end=lambda: bar.update(1),
             )
@@ -270,7 +279,8 @@ class Run:
             with self._bar(ev.games, f"{label} vs {ev.opponent}") as bar:
                 evaluation = play_match(
                     self.game,
-                    gating_agent(self.game, latest, ev.simulations, cfg.seed, self.precision),
+                    gating_agent(self.game, latest, ev.simulations, cfg.seed, self.precision,
+                             **self._search_mode()),
                     self.reference, ev.games, opening_plies=gate.opening_moves,
                     seed=cfg.seed, on_game_end=lambda: bar.update(1),
                 )  # the same openings every time: comparable across generations

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from zeroplay.config import SettingError, check_ranges, setting
 from zeroplay.errors import UserError
+from zeroplay.names import SEARCH_MODES
 from zeroplay.network import NetworkConfig
 
 
@@ -26,6 +27,11 @@ class SelfPlayConfig:
     random_move_fraction: float = setting(0.0, 0, 1, open_high=True)
     resign_threshold: float = setting(-1.0, -1, 1)  # resign below this root value; -1 never
     no_resign_fraction: float = setting(0.2, 0, 1)  # games that never resign (false ones)
+    # "puct" or "gumbel" (zeroplay.gumbel), for self-play, gating and evaluation searches.
+    # Gumbel self-play records the improved policy as the policy target and mixes no
+    # Dirichlet noise (the Gumbel draw explores); temperature_moves then does nothing.
+    search: str = "puct"
+    max_considered_actions: int = setting(16, 1)  # Gumbel: root moves sampled
 
 
 @dataclass(frozen=True)
@@ -180,6 +186,9 @@ def validate(config: RunConfig) -> RunConfig:
             check_ranges(getattr(config, name), f"[{name}] ")
     except SettingError as error:
         raise ConfigError(str(error)) from None
+    if config.selfplay.search not in SEARCH_MODES:
+        raise ConfigError(f"[selfplay] search = {config.selfplay.search!r}: expected one of "
+                          f"{', '.join(SEARCH_MODES)}")
     game = get_game(config.game)
     if config.gating.opening_moves >= game.max_game_length:
         raise ConfigError(f"[gating] opening_moves = {config.gating.opening_moves}: expected "

@@ -67,7 +67,8 @@ class SelfPlayStats:
 def search_config(cfg: SelfPlayConfig) -> SearchConfig:
     return SearchConfig(simulations=cfg.simulations, c_puct=cfg.c_puct,
                         fpu_value=-cfg.fpu_reduction, fpu_relative=True,
-                        dirichlet_epsilon=cfg.dirichlet_epsilon)
+                        dirichlet_epsilon=cfg.dirichlet_epsilon, search=cfg.search,
+                        max_considered_actions=cfg.max_considered_actions)
 
 
 def play_games(
@@ -93,8 +94,10 @@ def play_games(
     winners = [None] * num_games
     resigned = [False] * num_games
     live = list(range(num_games))
+    gumbel = cfg.search == "gumbel"
     while live:
-        searcher.search(np.array(live), add_noise=cfg.dirichlet_epsilon > 0)
+        # Gumbel search explores by its own draw at the root: no Dirichlet noise.
+        searcher.search(np.array(live), add_noise=cfg.dirichlet_epsilon > 0 and not gumbel)
         still = []
         for slot in live:
             state = states[slot]
@@ -103,8 +106,12 @@ def play_games(
             ply = int(state[2])
             solved = searcher.root_solved(slot)
             value = searcher.value(slot) if solved is None else float(solved)
+            # Gumbel's policy target is its improved policy (the paper's, and mctx's
+            # action_weights); PUCT's the visit distribution.
+            target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
+                      else visits / visits.sum())
             history[slot].append((game.encode(state), game.legal_mask(state),
-                                  visits / visits.sum(), player, ply, value))
+                                  target, player, ply, value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[slot]:
                     winners[slot] = 3 - player
