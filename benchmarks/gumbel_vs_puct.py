@@ -20,10 +20,14 @@ from zeroplay.arena import MatchResult, play_match
 
 
 def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
-          rollout_weight: float, seed: int) -> tuple[MatchResult, float]:
+          rollout_weight: float, seed: int, rescale: bool = False) -> tuple[MatchResult, float]:
     """Gumbel at ``gumbel_sims`` against PUCT at ``puct_sims``; the result and seconds."""
     gumbel = make_agent(checkpoint, CONNECT4, seed=seed, simulations=gumbel_sims,
                         rollout_weight=rollout_weight, search="gumbel")
+    if rescale:
+        gumbel.config = gumbel.config.with_(rescale_values=True)
+        gumbel.searcher = None
+        gumbel.reset(1)
     puct = make_agent(checkpoint, CONNECT4, seed=seed + 1, simulations=puct_sims,
                       rollout_weight=rollout_weight, search="puct")
     start = time.perf_counter()
@@ -39,14 +43,17 @@ def main() -> None:
                         help="comma-separated GUMBEL_SIMS:PUCT_SIMS")
     parser.add_argument("--rollout-weight", type=float, default=0.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rescale", action="store_true",
+                        help="Gumbel: min-max rescale Q to [0, 1] (mctx's default)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     rows = []
     for pairing in args.pairings.split(","):
         g, p = (int(x) for x in pairing.split(":"))
         result, seconds = match(args.checkpoint, g, p, args.games, args.rollout_weight,
-                                args.seed)
-        row = {"gumbel_sims": g, "puct_sims": p, "seconds": round(seconds, 1),
+                                args.seed, args.rescale)
+        row = {"gumbel_sims": g, "puct_sims": p, "rescale": args.rescale,
+               "seconds": round(seconds, 1),
                **result.as_dict()}
         rows.append(row)
         if not args.json:

@@ -187,6 +187,8 @@ def reference_improved_policy(searcher: Searcher, slot: int) -> np.ndarray:
     completed = np.where(seen, q, v_mix)
     solved = tree.solved[slot, kids]
     completed = np.where(solved, tree.solved_value[slot, kids], completed)
+    if config.rescale_values:
+        completed = (completed - completed.min()) / max(completed.max() - completed.min(), 1e-8)
     z = np.log(prior) + (config.c_visit + visits.max()) * config.c_scale * completed
     policy = np.exp(z - z.max())
     out = np.zeros(searcher.game.num_actions)
@@ -194,13 +196,15 @@ def reference_improved_policy(searcher: Searcher, slot: int) -> np.ndarray:
     return out
 
 
+@pytest.mark.parametrize("rescale", [False, True])
 @pytest.mark.parametrize("m,n", [(3, 12), (7, 60)])
-def test_improved_policy_matches_the_papers_formula(m, n):
+def test_improved_policy_matches_the_papers_formula(m, n, rescale):
     # Rollout values: the root's own value is not 0, and with m < 7 some moves are unvisited
     # (they get v_mix).
     for moves in ["", "44", "4453"]:
         state, _ = CONNECT4.play_sequence(moves)
-        searcher = search_once(CONNECT4, state, RolloutEvaluator(), gumbel_config(n, m), 3)
+        config = gumbel_config(n, m, rescale_values=rescale)
+        searcher = search_once(CONNECT4, state, RolloutEvaluator(), config, 3)
         assert (searcher.visit_counts(0) == 0).sum() >= 7 - m
         expected = reference_improved_policy(searcher, 0)
         np.testing.assert_allclose(searcher.improved_policy(0), expected, rtol=1e-9,

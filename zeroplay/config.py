@@ -72,6 +72,7 @@ class SearchParams(NamedTuple):
     max_considered_actions: int
     c_visit: float
     c_scale: float
+    rescale_values: bool
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,9 @@ class SearchConfig:
     max_considered_actions: int = 16
     c_visit: float = 50.0
     c_scale: float = 0.1
+    # Min-max rescale each node's completed Q to [0, 1] before sigma (mctx's default,
+    # rescale_values=True); off: raw values in [-1, 1], as the paper's formula reads.
+    rescale_values: bool = False
 
     def __post_init__(self) -> None:
         if self.search not in SEARCH_MODES:
@@ -124,6 +128,7 @@ class SearchConfig:
             int(self.max_considered_actions),
             float(self.c_visit),
             float(self.c_scale),
+            bool(self.rescale_values),
         )
 
     def with_(self, **changes) -> SearchConfig:

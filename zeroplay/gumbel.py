@@ -13,8 +13,9 @@ visits this search equal ``schedule[k]``, which is halving without explicit phas
 
 Below the root the paper's deterministic rule picks
 ``argmax_a pi'(a) - N(a) / (1 + sum_b N(b))`` with ``pi' = softmax(logits + sigma(completed
-Q))``. ``sigma(q) = (c_visit + max_b N(b)) * c_scale * q`` on raw values in [-1, 1] (no
-min-max rescaling, unlike mctx's default); completed Q gives unvisited moves the mixed value
+Q))``. ``sigma(q) = (c_visit + max_b N(b)) * c_scale * q`` on raw values in [-1, 1] by
+default, or min-max rescaled to [0, 1] per node with ``rescale_values`` (mctx's default, where
+its ``value_scale`` 0.1 comes from); completed Q gives unvisited moves the mixed value
 ``v_mix`` (the paper's eq. 33). The improved policy ``softmax(logits + sigma(completed Q))``
 at the root is the search's policy output.
 
@@ -155,7 +156,16 @@ def improved_logits(tree, b, node, params, out) -> None:
     completed_q(tree, b, node, out)
     scale = _sigma_scale(tree, b, node, params)
     start = tree.first_child[b, node]
-    for i in range(tree.num_children[b, node]):
+    count = tree.num_children[b, node]
+    if params.rescale_values and count > 0:
+        # mctx's min-max over the node's completed Q: small value gaps still move sigma.
+        lo, hi = out[0], out[0]
+        for i in range(count):
+            lo, hi = min(lo, out[i]), max(hi, out[i])
+        span = max(hi - lo, 1e-8)
+        for i in range(count):
+            out[i] = (out[i] - lo) / span
+    for i in range(count):
         out[i] = _logit(tree.prior[b, start + i]) + scale * out[i]
 
 
