@@ -77,7 +77,7 @@ class SearchParams(NamedTuple):
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """PUCT search settings.
+    """Search settings (PUCT, and Gumbel root search with ``search="gumbel"``).
 
     ``fpu_value`` is the Q given to an unvisited child: the parent's Q plus ``fpu_value`` when
     ``fpu_relative`` (e.g. -0.25, a reduction), else ``fpu_value`` itself (e.g. 1.0: try every
@@ -92,7 +92,8 @@ class SearchConfig:
     dirichlet_alpha: float | None = None
     dirichlet_epsilon: float = 0.0  # 0: no root noise (play); self-play sets 0.25
     virtual_loss: float = 1.0
-    leaves_per_tree: int = 1  # >1 gathers several leaves a tree per batch (virtual loss)
+    # >1 gathers several leaves a tree per batch (virtual loss); Gumbel takes one a tree
+    leaves_per_tree: int = 1
     # Gather at least this many leaves per evaluator call, raising leaves_per_tree when few
     # trees are searched (a single game against a network).
     min_batch_leaves: int = 1
