@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
+from zeroplay.names import SEARCH_MODES
+
 # ---- settings with their allowed ranges ----------------------------------------------------
 
 
@@ -66,11 +68,16 @@ class SearchParams(NamedTuple):
     dirichlet_alpha: float
     dirichlet_epsilon: float
     virtual_loss: float
+    # Gumbel root search (``zeroplay.gumbel``); PUCT ignores these.
+    max_considered_actions: int
+    c_visit: float
+    c_scale: float
+    rescale_values: bool
 
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """PUCT search settings.
+    """Search settings (PUCT, and Gumbel root search with ``search="gumbel"``).
 
     ``fpu_value`` is the Q given to an unvisited child: the parent's Q plus ``fpu_value`` when
     ``fpu_relative`` (e.g. -0.25, a reduction), else ``fpu_value`` itself (e.g. 1.0: try every
@@ -85,11 +92,28 @@ class SearchConfig:
     dirichlet_alpha: float | None = None
     dirichlet_epsilon: float = 0.0  # 0: no root noise (play); self-play sets 0.25
     virtual_loss: float = 1.0
-    leaves_per_tree: int = 1  # >1 gathers several leaves a tree per batch (virtual loss)
+    # >1 gathers several leaves a tree per batch (virtual loss); Gumbel takes one a tree
+    leaves_per_tree: int = 1
     # Gather at least this many leaves per evaluator call, raising leaves_per_tree when few
     # trees are searched (a single game against a network).
     min_batch_leaves: int = 1
     reuse_tree: bool = True
+    # "puct" (AlphaZero's) or "gumbel" (Gumbel root search with sequential halving,
+    # Danihelka et al. 2022): m = max_considered_actions root moves are sampled without
+    # replacement, and sigma(q) = (c_visit + max visits) * c_scale * q scales values.
+    search: str = "puct"
+    max_considered_actions: int = 16
+    c_visit: float = 50.0
+    c_scale: float = 0.1
+    # Min-max rescale each node's completed Q to [0, 1] before sigma (mctx's default,
+    # rescale_values=True); off: raw values in [-1, 1], as the paper's formula reads.
+    rescale_values: bool = False
+
+    def __post_init__(self) -> None:
+        if self.search not in SEARCH_MODES:
+            raise ValueError(f"search {self.search!r}: expected one of {', '.join(SEARCH_MODES)}")
+        if self.max_considered_actions < 1:
+            raise ValueError(f"max_considered_actions {self.max_considered_actions}: expected >= 1")
 
     def params(self, typical_legal_moves: float) -> SearchParams:
         alpha = self.dirichlet_alpha
@@ -102,6 +126,10 @@ class SearchConfig:
             float(alpha),
             float(self.dirichlet_epsilon),
             float(self.virtual_loss),
+            int(self.max_considered_actions),
+            float(self.c_visit),
+            float(self.c_scale),
+            bool(self.rescale_values),
         )
 
     def with_(self, **changes) -> SearchConfig:

@@ -77,7 +77,8 @@ class SelfPlayStats:
 def search_config(cfg: SelfPlayConfig) -> SearchConfig:
     return SearchConfig(simulations=cfg.simulations, c_puct=cfg.c_puct,
                         fpu_value=-cfg.fpu_reduction, fpu_relative=True,
-                        dirichlet_epsilon=cfg.dirichlet_epsilon)
+                        dirichlet_epsilon=cfg.dirichlet_epsilon, search=cfg.search,
+                        max_considered_actions=cfg.max_considered_actions)
 
 
 def play_games(
@@ -108,6 +109,7 @@ def play_games(
     states = np.zeros((pool, STATE_SIZE), dtype=np.int64)
     game_of = np.zeros(pool, dtype=np.int64)  # the game each slot is playing
     started = 0
+    gumbel = cfg.search == "gumbel"
 
     def begin(slot: int) -> None:
         nonlocal started
@@ -129,7 +131,8 @@ def play_games(
         begin(slot)
     live = np.arange(pool)
     while len(live):
-        searcher.search(live, add_noise=cfg.dirichlet_epsilon > 0)
+        # Gumbel search explores by its own draw at the root: no Dirichlet noise.
+        searcher.search(live, add_noise=cfg.dirichlet_epsilon > 0 and not gumbel)
         temperatures = np.where(states[live, PLY] < cfg.temperature_moves, 1.0, 0.0)
         step = searcher.step(live, temperatures)
         moving, actions, still = [], [], []
@@ -137,8 +140,12 @@ def play_games(
             state, index = states[slot], game_of[slot]
             visits = step.visits[row].astype(np.float32)
             player, value = game.to_move(state), float(step.values[row])
-            history[index].append((game.encode(state), game.legal_mask(state),
-                                   visits / visits.sum(), player, int(state[PLY]), value))
+            # Gumbel's policy target is its improved policy (the paper's, and mctx's
+            # action_weights); PUCT's the visit distribution.
+            target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
+                      else visits / visits.sum())
+            history[index].append((game.encode(state), game.legal_mask(state), target,
+                                   player, int(state[PLY]), value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[index]:
                     resigned[index] = True
