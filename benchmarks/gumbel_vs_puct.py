@@ -6,6 +6,22 @@
 Each pairing ``G:P`` plays Gumbel at G simulations a move (agent A) against PUCT at P
 (agent B): ``--games`` games, colours alternating, each colour-swapped pair from its own
 2-move random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L).
+Run from the repository root with it first on the path (``PYTHONPATH=.``) when another copy
+of zeroplay is installed.
+
+Measured 2026-12-15 on a 2-core CPU VM shared with other jobs (times drift with the load),
+the shipped checkpoint, network alone, Gumbel's defaults (m = 16, c_visit 50, c_scale 0.1):
+
+| Gumbel | PUCT | games | Q for sigma | Gumbel W-D-L | score | Elo | seconds |
+|---|---|---|---|---|---|---|---|
+| 32 | 32 | 200 | raw [-1, 1] | 58-34-108 | 0.375 | -89 | 319 |
+| 32 | 32 | 200 | min-max [0, 1] (``--rescale``) | 77-31-92 | 0.463 | -26 | 484 |
+| 64 | 200 | 100 | raw [-1, 1] | 20-13-67 | 0.265 | -177 | 475 |
+
+Raw values leave sigma small next to this network's sharp priors (its policy puts 0.98 on the
+centre column of the empty board), so the search mostly follows prior + Gumbel noise; mctx's
+rescaling recovers most of the gap at 32 simulations. The final move is Gumbel-sampled, not
+the argmax, which also costs something in a match against a deterministic PUCT.
 """
 
 from __future__ import annotations
