@@ -101,11 +101,12 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
 
 
 def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True,
-                        slots: int = 0) -> dict:
+                        slots: int = 0, search: str = "puct") -> dict:
     """Self-play with the default Connect Four configuration and the shipped network (an
     untrained one of the same shape where none is installed): positions a second, where the
     wall time goes, and what the evaluation cache saves (``cache`` False turns it off).
-    ``slots`` > 0 plays twice the games on that many continuous slots instead of lock-step."""
+    ``slots`` > 0 plays twice the games on that many continuous slots instead of lock-step;
+    ``search`` picks PUCT or Gumbel root search."""
     import torch
 
     from checkpoints import shipped_checkpoint
@@ -120,6 +121,7 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
         selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
     if not cache:
         selfplay = replace(selfplay, cache_entries=0)
+    selfplay = replace(selfplay, search=search)
     if slots:
         selfplay = replace(selfplay, parallel_games=slots,
                            games_per_iteration=2 * selfplay.games_per_iteration)
@@ -139,6 +141,7 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
         "slots": selfplay.parallel_games or selfplay.games_per_iteration,
         "mean_batch": stats.mean_batch,
         "simulations": selfplay.simulations,
+        "search": selfplay.search,
         "network": "shipped connect4.pt" if shipped else "untrained, default shape",
         "cache_entries": selfplay.cache_entries,
         "positions_per_second": stats.positions_per_second,
@@ -185,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
     # the same slots kept full: twice the games, a slot starting the next as one ends
     slots = report["selfplay_connect4"]["slots"]
     report["selfplay_connect4_continuous"] = selfplay_throughput(quick, slots=slots)
+    report["selfplay_connect4_gumbel"] = selfplay_throughput(quick, search="gumbel")
     report["selfplay_continuous_speedup"] = (
         report["selfplay_connect4_continuous"]["positions_per_second"]
         / report["selfplay_connect4"]["positions_per_second"])
@@ -208,11 +212,11 @@ def run(args: argparse.Namespace) -> int:
     sp = report["selfplay_connect4"]
     print(f"self-play, connect4, {sp['network']}, {sp['simulations']} sims:")
     for key in ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache",
-                "selfplay_connect4_continuous"):
+                "selfplay_connect4_continuous", "selfplay_connect4_gumbel"):
         sp = report[key]
         how = ("lock-step" if sp["slots"] == sp["games"] else "continuous")
-        print(f"  {sp['games']} games on {sp['slots']} slots ({how}), mean network batch "
-              f"{sp['mean_batch']:.1f}:")
+        print(f"  {sp['search']}, {sp['games']} games on {sp['slots']} slots ({how}), mean "
+              f"network batch {sp['mean_batch']:.1f}:")
         cache = "no cache" if sp["cache_hit_rate"] is None else (
             f"cache hits {sp['cache_hit_rate']:.1%}, "
             f"{sp['network_evaluations_per_position']:.0f} network evaluations a position")
