@@ -241,11 +241,20 @@ def test_tree_reuse_never_overflows_over_a_whole_game():
     assert max(kept) > capacity / 2  # the reused subtree was large enough to need trimming
 
 
-def test_trimming_keeps_the_shallow_tree_and_its_statistics():
+def assert_proofs_have_children(tree, b=0):
+    """A node marked solved is terminal or has the children that prove it."""
+    count = tree.node_count[b]
+    childless_proofs = tree.solved[b, :count] & (tree.first_child[b, :count] < 0)
+    terminal = tree.state[b, :count, 3] != 0
+    assert not (childless_proofs & ~terminal).any()
+
+
+@pytest.mark.parametrize("moves", ["", "4453"])
+def test_trimming_keeps_the_shallow_tree_and_its_statistics(moves):
     from zeroplay.tree import make_room
 
     config = ROLLOUT_SEARCH.with_(simulations=3000)
-    searcher = searched(CONNECT4, "", RolloutEvaluator(), config)
+    searcher = searched(CONNECT4, moves, RolloutEvaluator(), config)
     tree = searcher.tree
     before = searcher.visit_counts(0)
     root_children = tree.visits[0, 1:8].copy()
@@ -253,6 +262,7 @@ def test_trimming_keeps_the_shallow_tree_and_its_statistics():
     make_room(tree, 0, tree.visits.shape[1] - used // 3)  # leave room for a third only
     assert tree.node_count[0] <= used // 3
     check_links(tree)
+    assert_proofs_have_children(tree)  # else a search rooted there could never expand it
     assert np.array_equal(searcher.visit_counts(0), before)  # the root's children stay
     assert np.array_equal(tree.visits[0, 1:8], root_children)
     searcher.search(np.array([0]), simulations=500)

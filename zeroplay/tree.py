@@ -124,7 +124,8 @@ def compact(tree, b, new_root, limit) -> None:
 
     A breadth-first copy keeps each child block contiguous. A block that would pass
     ``limit`` is dropped whole, and its parent becomes an unexpanded leaf that keeps its
-    visits, value and proof: the shallow, most visited part of the tree survives.
+    visits and value (not a proof, which needs the children): the shallow, most visited
+    part of the tree survives.
     """
     order = np.empty(tree.node_count[b], dtype=np.int32)  # old index, in new order
     new_index = np.full(tree.node_count[b], -1, dtype=np.int32)
@@ -164,6 +165,9 @@ def compact(tree, b, new_root, limit) -> None:
         else:
             tree.first_child[b, node] = -1
             tree.num_children[b, node] = 0
+            # A proof rests on children: without them the node must be searched (and
+            # proved) again, or a search rooted there could never expand it.
+            tree.solved[b, node] = tree.state[b, node, STATUS] != ONGOING
     tree.parent[b, 0] = -1
     tree.action[b, 0] = -1
     tree.node_count[b] = count
