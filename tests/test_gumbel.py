@@ -5,28 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from evaluators import PerfectTicTacToe
 
 from games import CONNECT4, TICTACTOE
 from zeroplay import gumbel
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
-from zeroplay.perfect import Solver, solve_all
+from zeroplay.perfect import solve_all
 from zeroplay.searcher import Searcher
-
-
-class PerfectTicTacToe:
-    """Uniform priors and the exact minimax value of each leaf (called from Python)."""
-
-    compiled_kind = None
-    needs_planes = False
-
-    def __init__(self):
-        self.solver = Solver(TICTACTOE)
-
-    def evaluate(self, game, planes, legal, states):
-        priors = (legal / legal.sum(axis=1, keepdims=True)).astype(np.float32)
-        values = np.array([self.solver.value(s) for s in states], dtype=np.float32)
-        return priors, values
 
 
 class PythonUniform:
@@ -38,6 +24,8 @@ class PythonUniform:
 
 
 def gumbel_config(simulations: int, m: int, **changes) -> SearchConfig:
+    """Self-play's Gumbel search: the draw at full scale unless ``changes`` say otherwise."""
+    changes.setdefault("gumbel_scale", 1.0)
     return SearchConfig(simulations=simulations, search="gumbel", max_considered_actions=m,
                         **changes)
 
@@ -211,6 +199,26 @@ def test_improved_policy_matches_the_papers_formula(m, n, rescale):
                                    atol=1e-12)
 
 
+def test_without_gumbel_noise_the_top_priors_are_considered_whatever_the_seed():
+    from zeroplay.agents import make_agent
+
+    evaluator = make_agent(None, CONNECT4, seed=0, rollout_weight=0.0).evaluator
+    state, _ = CONNECT4.play_sequence("12")  # no mirror image: no tied priors
+    priors, _ = evaluator.policy_value(CONNECT4, state)
+    order = np.argsort(-priors)
+    assert priors[order[2]] > priors[order[3]] + 1e-3  # a clear top three
+    chosen = set()
+    for seed in range(4):
+        searcher = search_once(CONNECT4, state, evaluator,
+                               gumbel_config(8, 3, gumbel_scale=0.0), seed)
+        assert set(considered_actions(searcher)) == set(order[:3].tolist())
+        chosen.add(searcher.choose(0))
+    assert len(chosen) == 1  # deterministic: no draw decides the move
+    noisy = {frozenset(considered_actions(search_once(
+        CONNECT4, state, evaluator, gumbel_config(8, 3), seed))) for seed in range(8)}
+    assert len(noisy) > 1  # with the draw, the candidates vary with the seed
+
+
 @pytest.mark.parametrize("evaluator", ["rollout", "perfect"])
 def test_batched_equals_separate_searches(evaluator):
     if evaluator == "rollout":
@@ -281,7 +289,20 @@ def test_agents_and_cli_take_the_search_mode():
                     ["arena", "random", "--game", "tictactoe"],
                     ["play", "--game", "tictactoe"]):
         args = cli.build_parser().parse_args([*command, "--search", "gumbel"])
-        assert args.search == "gumbel"
+        assert args.search == ("gumbel", "gumbel") if command[0] == "arena" else "gumbel"
+
+
+def test_arena_takes_each_agents_search_and_simulations():
+    from zeroplay import cli
+    from zeroplay.commands import agent_from_args
+
+    args = cli.build_parser().parse_args(
+        ["arena", "mcts", "mcts", "--game", "tictactoe", "--sims", "8,24",
+         "--search", "gumbel,puct"])
+    a = agent_from_args(args.agent_a, TICTACTOE, args, 0, side=0)
+    b = agent_from_args(args.agent_b, TICTACTOE, args, 1, side=1)
+    assert (a.config.search, a.config.simulations) == ("gumbel", 8)
+    assert (b.config.search, b.config.simulations) == ("puct", 24)
 
 
 def test_gumbel_self_play_records_the_improved_policy():

@@ -89,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     arena.add_argument("--games", type=_positive, default=100, help="games (default 100)")
     arena.add_argument("--opening-moves", type=_non_negative, default=None,
                        help="random moves that open each pair (default: 2, tic-tac-toe 0)")
-    _add_sims(arena)
+    _add_sims(arena, per_agent=True)
     arena.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     arena.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -229,21 +229,46 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _add_sims(parser: argparse.ArgumentParser) -> None:
+def _search_mode(text: str) -> str:
+    if text not in SEARCH_MODES:
+        raise argparse.ArgumentTypeError(
+            f"expected one of {', '.join(SEARCH_MODES)}, got {text!r}")
+    return text
+
+
+def _per_agent(parse):
+    """``X`` for both agents of a match, or ``X,Y``: X for A and Y for B."""
+
+    def parse_pair(text: str) -> tuple:
+        parts = text.split(",")
+        if len(parts) > 2:
+            raise argparse.ArgumentTypeError(f"expected X or X,Y (A's, B's), got {text!r}")
+        values = tuple(parse(part.strip()) for part in parts)
+        return values if len(values) == 2 else values * 2
+
+    return parse_pair
+
+
+def _add_sims(parser: argparse.ArgumentParser, per_agent: bool = False) -> None:
+    """The agent options; ``per_agent`` (a match): --sims and --search may be X,Y."""
+    pair = _per_agent if per_agent else (lambda parse: parse)
+    each = " (X,Y: X for A, Y for B)" if per_agent else ""
     parser.add_argument("--time", type=_seconds, default=None, metavar="SECONDS",
                         help="perfect agent: the solver's time a move (default 1); where "
                         "it cannot prove every move in time (Connect Four openings), the "
                         "shipped network's search plays that move")
-    parser.add_argument("--sims", type=_non_negative, default=None,
+    parser.add_argument("--sims", type=pair(_non_negative), default=None,
                         help="simulations a move for checkpoint agents (0 = the raw policy) "
-                        "and a bare 'mcts'; mcts:N keeps its N")
+                        f"and a bare 'mcts'; mcts:N keeps its N{each}")
     parser.add_argument("--rollout-weight", type=float, default=None, metavar="W",
                         help="checkpoint agents: leaf value = (1-W) x network value + W x "
                         "mean of 4 random playouts (default 0.5 for connect4, 0 for "
                         "tictactoe; 0 = the network alone)")
-    parser.add_argument("--search", choices=SEARCH_MODES, default=None,
+    parser.add_argument("--search", type=pair(_search_mode), default=None,
+                        metavar="{" + ",".join(SEARCH_MODES) + "}",
                         help="tree search of checkpoint and mcts agents: puct (AlphaZero's, "
-                        "the default) or gumbel (Gumbel root search with sequential halving)")
+                        "the default) or gumbel (Gumbel root search with sequential "
+                        f"halving){each}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

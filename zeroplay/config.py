@@ -73,6 +73,7 @@ class SearchParams(NamedTuple):
     c_visit: float
     c_scale: float
     rescale_values: bool
+    gumbel_scale: float
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,10 @@ class SearchConfig:
     # Min-max rescale each node's completed Q to [0, 1] before sigma (mctx's default,
     # rescale_values=True); off: raw values in [-1, 1], as the paper's formula reads.
     rescale_values: bool = False
+    # Scale of the Gumbel draw at the root: 1 samples the candidates and the move (self-play
+    # explores with it); 0 considers the top moves by prior and plays the best (mctx's
+    # advice for evaluation in perfect-information games).
+    gumbel_scale: float = 0.0
 
     def __post_init__(self) -> None:
         if self.search not in SEARCH_MODES:
@@ -130,6 +135,7 @@ class SearchConfig:
             float(self.c_visit),
             float(self.c_scale),
             bool(self.rescale_values),
+            float(self.gumbel_scale),
         )
 
     def with_(self, **changes) -> SearchConfig:

@@ -3,7 +3,8 @@
 
 At the root, ``m = min(max_considered_actions, legal moves)`` moves are sampled without
 replacement by Gumbel-top-k on ``g + logits`` (logits = log priors, ``g`` ~ Gumbel(0, 1) from
-the tree's own random stream). Sequential halving spends the simulation budget ``n`` on them:
+the tree's own random stream, times ``gumbel_scale``: 0 makes the search deterministic, the
+top ``m`` moves by prior). Sequential halving spends the simulation budget ``n`` on them:
 ``ceil(log2 m)`` phases, each giving every remaining candidate
 ``max(1, floor(n / (ceil(log2 m) * remaining)))`` visits and then keeping the better half by
 ``g + logits + sigma(q)``; once two remain, any leftover simulations keep alternating between
@@ -200,7 +201,7 @@ def draw(tree, gs, b, simulations, params) -> None:
     keys = np.empty(count, dtype=np.float64)
     for i in range(count):
         u = max(rng_mod.uniform(tree.rng, b), 1e-300)  # in (0, 1): g stays finite
-        gs.gumbel[b, i] = -math.log(-math.log(u))
+        gs.gumbel[b, i] = -params.gumbel_scale * math.log(-math.log(u))
         gs.considered[b, i] = False
         gs.base_visits[b, i] = tree.visits[b, start + i]
         keys[i] = gs.gumbel[b, i] + _logit(tree.prior[b, start + i])
@@ -280,14 +281,14 @@ def _walk(tree, gs, b, params, scores) -> int:
 
 
 @njit(cache=True)
-def select_leaves(game_id, tree, gs, slots, target, params, leaves, encode_planes) -> int:
-    """Gather at most one leaf from each tree in ``slots`` that has not finished ``target``
-    simulations; walks ending on a terminal or proven node are backed up at once. Returns
-    how many leaves were written to ``leaves``."""
+def select_leaves(game_id, tree, gs, slots, targets, params, leaves, encode_planes) -> int:
+    """Gather at most one leaf from each tree ``b`` in ``slots`` that has not finished
+    ``targets[b]`` simulations; walks ending on a terminal or proven node are backed up at
+    once. Returns how many leaves were written to ``leaves``."""
     count = 0
     scores = np.empty(leaves.legal.shape[1], dtype=np.float64)
     for b in slots:
-        while tree.simulations[b] + tree.in_flight[b] < target and tree.in_flight[b] == 0:
+        while tree.simulations[b] + tree.in_flight[b] < targets[b] and tree.in_flight[b] == 0:
             if tree.first_child[b, 0] < 0:
                 if tree.pending[b, 0] or tree.solved[b, 0]:
                     break
@@ -298,7 +299,7 @@ def select_leaves(game_id, tree, gs, slots, target, params, leaves, encode_plane
                 count += 1
                 break
             if not gs.drawn[b]:
-                draw(tree, gs, b, target, params)
+                draw(tree, gs, b, targets[b], params)
             leaf = _walk(tree, gs, b, params, scores)
             if tree.solved[b, leaf]:
                 search.backup(tree, b, leaf, -float(tree.solved_value[b, leaf]), False, params)
@@ -312,10 +313,11 @@ def select_leaves(game_id, tree, gs, slots, target, params, leaves, encode_plane
 
 
 @njit(cache=True)
-def run_compiled(game_id, kind, tree, gs, slots, target, params, leaves) -> None:
-    """Search every tree in ``slots`` to ``target`` simulations with a compiled evaluator."""
+def run_compiled(game_id, kind, tree, gs, slots, targets, params, leaves) -> None:
+    """Search every tree ``b`` in ``slots`` to ``targets[b]`` simulations with a compiled
+    evaluator."""
     while True:
-        count = select_leaves(game_id, tree, gs, slots, target, params, leaves, False)
+        count = select_leaves(game_id, tree, gs, slots, targets, params, leaves, False)
         if count == 0:
             return
         search.evaluate_compiled(game_id, kind, tree, count, leaves)
@@ -327,10 +329,10 @@ def run_compiled(game_id, kind, tree, gs, slots, target, params, leaves) -> None
 
 
 @njit(cache=True)
-def begin_search(tree, gs, slots, add_noise, params, simulations, num_actions) -> None:
+def begin_search(tree, gs, slots, noisy, params, simulations, num_actions) -> None:
     """PUCT's ``begin_search`` (trim, counters, optional Dirichlet noise), and a fresh Gumbel
     draw for each root at its first simulation."""
-    search.begin_search(tree, slots, add_noise, params, simulations, num_actions)
+    search.begin_search(tree, slots, noisy, params, simulations, num_actions)
     for b in slots:
         gs.drawn[b] = False
 

@@ -171,13 +171,14 @@ def hand_out(game_id, tree, b, leaf, leaves, row, encode_planes) -> None:
 
 
 @njit(cache=True)
-def select_leaves(game_id, tree, slots, target, leaves_per_tree, params, leaves, encode_planes):
-    """Gather up to ``leaves_per_tree`` leaves from each tree in ``slots`` that has not yet
-    finished ``target`` simulations. Returns how many leaves were written to ``leaves``."""
+def select_leaves(game_id, tree, slots, targets, leaves_per_tree, params, leaves, encode_planes):
+    """Gather up to ``leaves_per_tree`` leaves from each tree ``b`` in ``slots`` that has not
+    yet finished ``targets[b]`` simulations. Returns how many leaves were written to
+    ``leaves``."""
     count = 0
     for b in slots:
         taken = 0
-        while taken < leaves_per_tree and tree.simulations[b] + tree.in_flight[b] < target:
+        while taken < leaves_per_tree and tree.simulations[b] + tree.in_flight[b] < targets[b]:
             leaf = _walk(tree, b, params)
             if tree.solved[b, leaf]:
                 # Terminal or proven: its exact value needs no evaluator.
@@ -288,10 +289,11 @@ def evaluate_compiled(game_id, kind, tree, count, leaves) -> None:
 
 
 @njit(cache=True)
-def run_compiled(game_id, kind, tree, slots, target, leaves_per_tree, params, leaves) -> None:
-    """Search every tree in ``slots`` to ``target`` simulations with a compiled evaluator."""
+def run_compiled(game_id, kind, tree, slots, targets, leaves_per_tree, params, leaves) -> None:
+    """Search every tree ``b`` in ``slots`` to ``targets[b]`` simulations with a compiled
+    evaluator."""
     while True:
-        count = select_leaves(game_id, tree, slots, target, leaves_per_tree, params, leaves,
+        count = select_leaves(game_id, tree, slots, targets, leaves_per_tree, params, leaves,
                               False)
         if count == 0:
             return
@@ -303,16 +305,17 @@ def run_compiled(game_id, kind, tree, slots, target, leaves_per_tree, params, le
 
 
 @njit(cache=True)
-def begin_search(tree, slots, add_noise, params, simulations, num_actions) -> None:
+def begin_search(tree, slots, noisy, params, simulations, num_actions) -> None:
     """Reset the per-search counters, trim a kept subtree that would leave too little room
-    for ``simulations`` more, and arrange Dirichlet noise at each root when asked."""
+    for ``simulations`` more, and arrange Dirichlet noise at the root of each tree ``b``
+    with ``noisy[b]``."""
     needed = (simulations + 1) * num_actions  # the root and one leaf a simulation
     for b in slots:
         make_room(tree, b, needed)
         tree.simulations[b] = 0
         tree.in_flight[b] = 0
         tree.noise_pending[b] = False
-        if add_noise:
+        if noisy[b]:
             if tree.first_child[b, 0] >= 0:
                 _mix_root_noise(tree, b, params)  # a root kept from the last move (tree reuse)
             else:

@@ -139,48 +139,59 @@ class Searcher:
 
     # ---- searching ------------------------------------------------------------------------
     def search(
-        self, slots: np.ndarray, simulations: int | None = None, add_noise: bool = False
+        self, slots: np.ndarray, simulations: int | np.ndarray | None = None,
+        add_noise: bool | np.ndarray = False,
     ) -> None:
-        """Run ``simulations`` (default: the config's) more simulations in each slot's tree."""
+        """Run ``simulations`` (default: the config's; or one count per slot, in the order of
+        ``slots``) more simulations in each slot's tree, all slots batched together, with
+        Dirichlet noise at the roots ``add_noise`` says (all, none, or one flag a slot)."""
         start = time.perf_counter()
         try:
             self._search(np.asarray(slots, dtype=np.int64), simulations, add_noise)
         finally:
             self.seconds += time.perf_counter() - start
 
-    def _search(self, slots: np.ndarray, simulations: int | None, add_noise: bool) -> None:
-        target = self.config.simulations if simulations is None else simulations
-        if target > self.config.simulations:
-            raise ValueError(f"{target} simulations: the trees are sized for at most "
+    def _search(self, slots: np.ndarray, simulations: int | np.ndarray | None,
+                add_noise: bool | np.ndarray) -> None:
+        counts = np.full(len(slots), self.config.simulations, dtype=np.int64)
+        if simulations is not None:
+            counts[:] = simulations
+        if len(counts) and counts.max() > self.config.simulations:
+            raise ValueError(f"{counts.max()} simulations: the trees are sized for at most "
                              f"{self.config.simulations}")
+        targets = np.zeros(self.num_trees, dtype=np.int64)
+        targets[slots] = counts
+        target = int(counts.max()) if len(counts) else 0  # room to make in each kept tree
+        noisy = np.zeros(self.num_trees, dtype=np.bool_)
+        noisy[slots] = add_noise
         kind = self.evaluator.compiled_kind
         gid = self.game.game_id
         planes = bool(self.evaluator.needs_planes)
         gs = self.gumbel
         if gs is not None:
             # One leaf a tree per evaluator call: the halving schedule is sequential.
-            gumbel.begin_search(self.tree, gs, slots, add_noise, self.params, target,
+            gumbel.begin_search(self.tree, gs, slots, noisy, self.params, target,
                                 self.game.num_actions)
             if kind is not None:
-                gumbel.run_compiled(gid, kind, self.tree, gs, slots, target, self.params,
+                gumbel.run_compiled(gid, kind, self.tree, gs, slots, targets, self.params,
                                     self.leaves)
                 return
 
             def select() -> int:
-                return gumbel.select_leaves(gid, self.tree, gs, slots, target, self.params,
+                return gumbel.select_leaves(gid, self.tree, gs, slots, targets, self.params,
                                             self.leaves, planes)
         else:
             leaves_per_tree = max(1, self.config.leaves_per_tree,
                                   -(-self.config.min_batch_leaves // max(1, len(slots))))
-            search.begin_search(self.tree, slots, add_noise, self.params, target,
+            search.begin_search(self.tree, slots, noisy, self.params, target,
                                 self.game.num_actions)
             if kind is not None:
-                search.run_compiled(gid, kind, self.tree, slots, target, leaves_per_tree,
+                search.run_compiled(gid, kind, self.tree, slots, targets, leaves_per_tree,
                                     self.params, self.leaves)
                 return
 
             def select() -> int:
-                return search.select_leaves(gid, self.tree, slots, target, leaves_per_tree,
+                return search.select_leaves(gid, self.tree, slots, targets, leaves_per_tree,
                                             self.params, self.leaves, planes)
         while True:
             count = select()

@@ -15,8 +15,8 @@ from zeroplay.commands import agent_from_args
 
 def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
-    agent_a = agent_from_args(args.agent_a, game, args, args.seed)
-    agent_b = agent_from_args(args.agent_b, game, args, args.seed + 1)
+    agent_a = agent_from_args(args.agent_a, game, args, args.seed, side=0)
+    agent_b = agent_from_args(args.agent_b, game, args, args.seed + 1, side=1)
     name_a, name_b = agent_a.name, agent_b.name
     plies = args.opening_moves
     if plies is None:
