@@ -25,7 +25,8 @@ from zeroplay.network import (
     compute_dtype,
     fused_for_inference,
 )
-from zeroplay.run import INTERRUPT_AT_ENV, _load_buffer, _save_buffer
+from zeroplay.replay import ReplayBuffer, read_samples, write_samples
+from zeroplay.run import INTERRUPT_AT_ENV
 from zeroplay.runconfig import (
     EvaluationConfig,
     GatingConfig,
@@ -179,19 +180,34 @@ def test_value_target_mixes_outcome_and_search_value(weight, sign):
     assert sign * values.mean().item() > 0.5
 
 
-def test_buffers_without_search_values_still_load(tmp_path):
+def test_sample_files_and_legacy_buffers_load(tmp_path):
     net = PolicyValueNet(TICTACTOE, TINY.network)
     samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=0)
-    generation = np.ones(len(samples), dtype=np.int32)
-    _save_buffer(tmp_path / "new.npz", samples, generation)
-    loaded, loaded_generation = _load_buffer(tmp_path / "new.npz")
-    assert np.array_equal(loaded.search_value, samples.search_value)
-    assert np.array_equal(loaded_generation, generation)
-    np.savez(tmp_path / "old.npz", planes=samples.planes, legal=samples.legal,
-             policy=samples.policy, value=samples.value, ply=samples.ply,
-             generation=generation)  # the layout before search values were kept
-    old, _ = _load_buffer(tmp_path / "old.npz")
-    assert np.array_equal(old.search_value, samples.value)
+    write_samples(tmp_path / "new.npz", samples)
+    loaded = read_samples(tmp_path / "new.npz")
+    for name in samples.FIELDS:
+        assert np.array_equal(getattr(loaded, name), getattr(samples, name)), name
+    # The one-file buffer of earlier runs, with and without search values: split into
+    # its iterations by the generation column.
+    generation = np.where(np.arange(len(samples)) < 10, 1, 2).astype(np.int32)
+    old = {"planes": samples.planes, "legal": samples.legal, "policy": samples.policy,
+           "value": samples.value, "ply": samples.ply, "generation": generation}
+    for name, extra in (("old.npz", {}), ("older.npz", {"search_value": samples.search_value})):
+        np.savez(tmp_path / name, **old, **extra)
+        buffer = ReplayBuffer(10_000)
+        buffer.load_legacy(tmp_path / name)
+        assert buffer.iterations == [1, 2] and len(buffer) == len(samples)
+        assert np.array_equal(buffer.training.value, samples.value)
+        expected = samples.search_value if extra else samples.value
+        assert np.array_equal(buffer.training.search_value, expected)
+
+
+def committed_buffer(run: Path) -> tuple[list[int], int]:
+    """The iterations and rows of the replay buffer that the run's state.json names."""
+    replay = json.loads((run / "state.json").read_text())["replay"]
+    rows = sum(len(read_samples(run / "samples" / f"{i:04d}.npz").value)
+               for i in replay["iterations"])
+    return replay["iterations"], rows
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16], ids=str)
@@ -319,13 +335,12 @@ def test_run_writes_every_artifact_and_resumes(tmp_path):
     first = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--config",
                      str(config), "--iterations", "1", "--quiet")
     assert first.returncode == 0, first.stderr
-    for name in ("config.toml", "gen_0000.pt", "gen_0001.pt", "best.pt", "optimizer.pt",
-                 "replay.npz", "metrics.jsonl", "state.json"):
+    for name in ("config.toml", "gen_0000.pt", "gen_0001.pt", "best.pt", "optimizer_0001.pt",
+                 "samples/0001.npz", "metrics.jsonl", "state.json"):
         assert (run / name).is_file(), name
     state = json.loads((run / "state.json").read_text())
-    assert state["iteration"] == 1
-    with np.load(run / "replay.npz") as data:
-        buffer_after_one = len(data["value"])
+    assert state["iteration"] == 1 and state["optimizer"] == "optimizer_0001.pt"
+    _, buffer_after_one = committed_buffer(run)
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [m["iteration"] for m in metrics] == [1]
     for key in ("policy_loss", "value_loss", "policy_entropy", "samples_seen", "elo"):
@@ -346,9 +361,10 @@ def test_run_writes_every_artifact_and_resumes(tmp_path):
     assert json.loads((run / "state.json").read_text())["iteration"] == 2
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [m["iteration"] for m in metrics] == [1, 2]
-    with np.load(run / "replay.npz") as data:
-        assert len(data["value"]) == buffer_after_one + metrics[1]["selfplay"]["positions"]
-        assert sorted(set(data["generation"].tolist())) == [1, 2]
+    iterations, rows = committed_buffer(run)
+    assert iterations == [1, 2]
+    assert rows == buffer_after_one + metrics[1]["selfplay"]["positions"]
+    assert not (run / "optimizer_0001.pt").exists()  # only the committed optimiser stays
     _, meta = load_checkpoint(run / "gen_0002.pt", TICTACTOE)
     assert meta["generation"] == 2 and meta["training_step"] == 10
 
@@ -368,9 +384,9 @@ def test_run_interrupted_by_sigint_resumes(tmp_path, phase, done_after):
     assert state["iteration"] == done_after
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [m["iteration"] for m in metrics] == list(range(1, done_after + 1))
-    with np.load(run / "replay.npz") as data:  # the buffer holds what state.json owns
-        assert sorted(set(data["generation"].tolist())) == list(range(1, done_after + 1))
-        assert len(data["value"]) == sum(m["selfplay"]["positions"] for m in metrics)
+    iterations, rows = committed_buffer(run)  # the buffer holds what state.json owns
+    assert iterations == list(range(1, done_after + 1))
+    assert rows == sum(m["selfplay"]["positions"] for m in metrics)
     _, meta = load_checkpoint(run / "best.pt", TICTACTOE)
     assert meta["generation"] == state["best_generation"]
     resumed = zeroplay("selfplay", "--game", "tictactoe", "--run", str(run), "--iterations",

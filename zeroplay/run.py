@@ -1,13 +1,18 @@
 """A self-play run in a folder: self-play, training, gating, checkpoints; resumable.
 
-Files in the run folder (every one written to a temporary name, then renamed):
+Files in the run folder (every one written to a temporary name, then renamed; NNNN is the
+iteration that wrote it):
 
 * ``config.toml``: the run configuration (``RunConfig``)
-* ``gen_NNNN.pt``: the network of each generation; ``best.pt``: the current best
-* ``optimizer.pt``: optimiser state, so a resumed run trains on seamlessly
-* ``replay.npz``: the replay buffer (samples of the last ``window_generations`` iterations)
+* ``gen_NNNN.pt``: the network of each generation
+* ``optimizer_NNNN.pt``: optimiser state, so a resumed run trains on seamlessly
+* ``samples/NNNN.npz``: each iteration's self-play samples (``zeroplay.replay``)
 * ``metrics.jsonl``: one JSON object per iteration
-* ``state.json``: written last in each iteration, the commit point of a consistent state
+* ``state.json``: written last in each iteration, the commit point: it names the
+  optimiser file, the iterations in the replay window and the best generation, and a
+  resumed run reads only what it names (a newer file, from an iteration that never
+  committed, is ignored and overwritten)
+* ``best.pt``: a copy of the best generation, refreshed after the commit (and on resume)
 """
 
 from __future__ import annotations
@@ -28,29 +33,37 @@ from tqdm import tqdm
 
 from games import Game, get_game
 from zeroplay.agents import SearchAgent, make_agent
-from zeroplay.arena import play_match
+from zeroplay.arena import MatchResult, play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.evaluation import load_positions, raw_network_mistake_rate
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
-from zeroplay.runconfig import RunConfig, from_toml, to_toml, validate
-from zeroplay.selfplay import Samples, play_games
-from zeroplay.training import make_optimizer, train
+from zeroplay.replay import ReplayBuffer
+from zeroplay.runconfig import GatingConfig, RunConfig, TrainingConfig, from_toml, to_toml, validate
+from zeroplay.selfplay import play_games
+from zeroplay.training import held_out_losses, make_optimizer, train
 
 
 class RunError(UserError):
     """A run folder that cannot be started or resumed (reported in one line)."""
 
 
-# Test hook: "PHASE:ITERATION" (e.g. "training:2", "saving:2") makes the run send itself
-# SIGINT when it reaches that point, so interrupt tests do not depend on timing.
+# Test hooks, "POINT:ITERATION" (e.g. "training:2", "saving:state:2"): at that point the
+# run sends itself SIGINT (INTERRUPT_AT), or dies at once as under kill -9 (CRASH_AT), so
+# interruption tests do not depend on timing. The points: selfplay, training, gating, and
+# saving:checkpoint / optimizer / samples / metrics / state / best / cleanup (and "saving",
+# between the optimiser and the samples).
 INTERRUPT_AT_ENV = "ZEROPLAY_INTERRUPT_AT"
+CRASH_AT_ENV = "ZEROPLAY_CRASH_AT"
 
 
-def _reached(phase: str, iteration: int) -> None:
-    if os.environ.get(INTERRUPT_AT_ENV) == f"{phase}:{iteration}":
+def _reached(point: str, iteration: int) -> None:
+    here = f"{point}:{iteration}"
+    if os.environ.get(INTERRUPT_AT_ENV) == here:
         os.kill(os.getpid(), signal.SIGINT)
+    if os.environ.get(CRASH_AT_ENV) == here:
+        os._exit(137)  # no cleanup, no flush: what kill -9 leaves
 
 
 @contextlib.contextmanager
@@ -87,22 +100,6 @@ def _write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, lambda handle: handle.write(text.encode()))
 
 
-def _save_buffer(path: Path, buffer: Samples, generation: np.ndarray) -> None:
-    def write(handle):
-        np.savez(handle, generation=generation,
-                 **{name: getattr(buffer, name) for name in Samples.FIELDS})
-    atomic_write_bytes(path, write)
-
-
-def _load_buffer(path: Path) -> tuple[Samples, np.ndarray]:
-    with np.load(path) as data:
-        # Buffers written before search values were recorded: the outcome stands in.
-        search_value = data["search_value"] if "search_value" in data else data["value"]
-        samples = Samples(data["planes"], data["legal"], data["policy"], data["value"],
-                          data["ply"], search_value)
-        return samples, data["generation"]
-
-
 def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int,
                  precision: str = "auto", search: str = "puct",
                  max_considered_actions: int = 16) -> SearchAgent:
@@ -110,6 +107,26 @@ def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int,
                           max_considered_actions=max_considered_actions)
     return SearchAgent(game, NetworkEvaluator(net, precision=precision), config, seed,
                        name="network")
+
+
+def promotes(result: MatchResult | None, gate: GatingConfig) -> bool:
+    """Whether the new network becomes the best: always with ``always_promote``, else when
+    its gating score reaches the threshold."""
+    return gate.always_promote or (result is not None and result.score >= gate.threshold)
+
+
+def chained_elo(elo: dict, iteration: int, best_generation: int,
+                result: MatchResult | None) -> float | None:
+    """The new generation's Elo on the gating chain: the best's plus the match's difference
+    (None without a gating match)."""
+    if result is None:
+        return None
+    return elo[str(best_generation)] + result.chain_elo
+
+
+def make_buffer(cfg: TrainingConfig) -> ReplayBuffer:
+    return ReplayBuffer(cfg.window_min_positions, cfg.window_exponent, cfg.window_scale,
+                        cfg.window_generations, cfg.held_out_every)
 
 
 class Run:
@@ -128,12 +145,11 @@ class Run:
         self.dtype = compute_dtype(device, precision)
         self.quiet = quiet
         self.state = {"iteration": 0, "best_generation": 0, "training_step": 0,
-                      "elo": {"0": 0.0}}
+                      "elo": {"0": 0.0}, "optimizer": None, "wall_seconds": 0.0}
         self.metrics: list[dict] = []
         self._target: int | None = None  # the iteration run() goes to, for progress bars
         self._positions = None  # the labelled positions of the ground truth, once loaded
-        self.buffer: Samples | None = None
-        self.buffer_generation = np.zeros(0, dtype=np.int32)
+        self.buffer = make_buffer(config.training)
         # Built now so that a bad opponent spec fails before any training.
         opponent = config.evaluation.opponent
         self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
@@ -169,17 +185,23 @@ class Run:
         return run
 
     def _resume(self) -> None:
+        """Read what ``state.json`` commits to, and nothing newer."""
         state_path = self.folder / "state.json"
         if not state_path.exists():
             return  # interrupted before the first iteration finished: start afresh
-        self.state = json.loads(state_path.read_text())
+        self.state = {**self.state, **json.loads(state_path.read_text())}
+        if "optimizer" not in json.loads(state_path.read_text()):
+            self.state["optimizer"] = "optimizer.pt"  # a run from before versioned files
         done = self.state["iteration"]
         metrics_path = self.folder / "metrics.jsonl"
         if metrics_path.exists():
             lines = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
             self.metrics = [m for m in lines if m["iteration"] <= done]
-        if (self.folder / "replay.npz").exists():
-            self.buffer, self.buffer_generation = _load_buffer(self.folder / "replay.npz")
+        if "replay" in self.state:
+            self.buffer.load(self.folder, self.state["replay"])
+        elif (self.folder / "replay.npz").exists():
+            self.buffer.load_legacy(self.folder / "replay.npz")
+        self._after_commit()  # a crash after the last commit may have left these undone
 
     @property
     def iteration(self) -> int:
@@ -201,9 +223,13 @@ class Run:
         return self.folder / f"gen_{generation:04d}.pt"
 
     def _publish_best(self, generation: int) -> None:
-        """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here)."""
+        """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here),
+        unless it already is that copy."""
         data = self._checkpoint(generation).read_bytes()
-        atomic_write_bytes(self.folder / "best.pt", lambda handle: handle.write(data))
+        best = self.folder / "best.pt"
+        if best.exists() and best.stat().st_size == len(data) and best.read_bytes() == data:
+            return
+        atomic_write_bytes(best, lambda handle: handle.write(data))
 
     def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
         if self.iteration == 0 and not self._checkpoint(0).exists():
@@ -216,7 +242,7 @@ class Run:
                                   self.device)
         return latest, best
 
-    # ---- one iteration --------------------------------------------------------------------
+    # ---- one iteration, in phases ---------------------------------------------------------
     def step(self) -> dict:
         cfg = self.config
         iteration = self.iteration + 1
@@ -224,47 +250,90 @@ class Run:
         rng = np.random.default_rng(seed)
         latest, best = self._latest_and_best()
         started = time.perf_counter()
-        label = self._label(iteration)
-
-        # 1. self-play with the best network
-        _reached("selfplay", iteration)
-        evaluator = NetworkEvaluator(best, self.device, self.precision)
-        with self._bar(cfg.selfplay.games_per_iteration, f"{label} self-play") as bar:
-            samples, play_stats = play_games(self.game, evaluator, cfg.selfplay, seed,
-                                             on_game_end=lambda: bar.update(1))
-
-        # 2. replay buffer: a window over recent generations
-        generation_tags = np.full(len(samples), iteration, dtype=np.int32)
-        if self.buffer is None:
-            self.buffer, self.buffer_generation = samples, generation_tags
-        else:
-            self.buffer = Samples.concat([self.buffer, samples])
-            self.buffer_generation = np.concatenate([self.buffer_generation, generation_tags])
-        keep = self.buffer_generation > iteration - cfg.training.window_generations
-        self.buffer = self.buffer.select(keep)
-        self.buffer_generation = self.buffer_generation[keep]
-
-        # 3. training continues from the latest network
-        optimizer = make_optimizer(latest, cfg.training)
-        opt_path = self.folder / "optimizer.pt"
-        if opt_path.exists():
-            optimizer.load_state_dict(torch.load(opt_path, map_location=self.device,
-                                                 weights_only=True))
-        train_start = time.perf_counter()
-        _reached("training", iteration)
-        with self._bar(cfg.training.steps_per_iteration, f"{label} training") as bar:
-            train_stats = train(latest, optimizer, self.game, self.buffer, cfg.training,
-                                iteration, rng, on_step=lambda: bar.update(1),
-                                dtype=self.dtype)
-        train_seconds = time.perf_counter() - train_start
-        step = self.state["training_step"] + train_stats.steps
-
-        # 4. gating: the new network against the best
+        samples, play_stats = self._self_play(best, iteration, seed)
+        self.buffer.add(iteration, samples)
+        optimizer, train_stats, train_seconds = self._train(latest, iteration, rng)
         arena_start = time.perf_counter()
+        gating = self._gate(latest, best, iteration, seed)
+        evaluation = self._evaluate(latest, iteration)
+        arena_seconds = time.perf_counter() - arena_start
+        ground_truth = self._ground_truth(latest, iteration)
+        held_out = self._held_out_losses(latest)
+        promoted = promotes(gating, cfg.gating)
+        elo = dict(self.state["elo"])
+        new_elo = chained_elo(elo, iteration, self.state["best_generation"], gating)
+        if new_elo is not None:
+            elo[str(iteration)] = new_elo
+        step = self.state["training_step"] + train_stats.steps
+        seconds = time.perf_counter() - started
+        ev = cfg.evaluation
+        record = {
+            "iteration": iteration,
+            "generation": iteration,
+            "best_generation": iteration if promoted else self.state["best_generation"],
+            "promoted": promoted,
+            "policy_loss": train_stats.policy_loss,
+            "value_loss": train_stats.value_loss,
+            "value_loss_by_stage": train_stats.value_loss_by_stage,
+            "held_out": held_out,
+            "policy_entropy": train_stats.policy_entropy,
+            "target_entropy": train_stats.target_entropy,
+            "learning_rate": train_stats.learning_rate,
+            "training_steps": step,
+            "samples_seen": step * cfg.training.batch_size,
+            "buffer_size": len(self.buffer),
+            "buffer_window": self.buffer.window(),
+            "selfplay": {**asdict(play_stats),
+                         "games_per_second": play_stats.games_per_second,
+                         "positions_per_second": play_stats.positions_per_second},
+            "arena": gating and gating.as_dict(),
+            "evaluation": evaluation and {"opponent": ev.opponent,
+                                          "simulations": ev.simulations,
+                                          **evaluation.as_dict()},
+            "ground_truth": ground_truth,
+            "elo": new_elo,
+            "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
+                        "arena": arena_seconds, "total": seconds},
+            # The run's own time so far (resumes add up; time stopped is not counted): the
+            # x axis of strength against minutes.
+            "wall_seconds": self.state["wall_seconds"] + seconds,
+        }
+        with _interrupts_deferred():
+            self._commit(record, latest, optimizer, elo)
+        return record
+
+    def _self_play(self, best: PolicyValueNet, iteration: int, seed: int):
+        _reached("selfplay", iteration)
+        games = self.config.selfplay.games_per_iteration
+        evaluator = NetworkEvaluator(best, self.device, self.precision)
+        with self._bar(games, f"{self._label(iteration)} self-play") as bar:
+            return play_games(self.game, evaluator, self.config.selfplay, seed,
+                              on_game_end=lambda: bar.update(1))
+
+    def _train(self, latest: PolicyValueNet, iteration: int, rng: np.random.Generator):
+        """Training continues from the latest network, with the optimiser state committed
+        with it."""
+        cfg = self.config.training
+        optimizer = make_optimizer(latest, cfg)
+        if self.state["optimizer"] and (self.folder / self.state["optimizer"]).exists():
+            optimizer.load_state_dict(torch.load(self.folder / self.state["optimizer"],
+                                                 map_location=self.device, weights_only=True))
+        started = time.perf_counter()
+        _reached("training", iteration)
+        with self._bar(cfg.steps_per_iteration, f"{self._label(iteration)} training") as bar:
+            stats = train(latest, optimizer, self.game, self.buffer.training, cfg, iteration,
+                          rng, on_step=lambda: bar.update(1), dtype=self.dtype)
+        return optimizer, stats, time.perf_counter() - started
+
+    def _gate(self, latest: PolicyValueNet, best: PolicyValueNet, iteration: int,
+              seed: int) -> MatchResult | None:
+        """The new network against the best (None when gating plays no games)."""
         _reached("gating", iteration)
-        gate = cfg.gating
-        with self._bar(gate.games, f"{label} arena") as bar:
-            result = play_match(
+        gate = self.config.gating
+        if gate.games == 0:
+            return None
+        with self._bar(gate.games, f"{self._label(iteration)} arena") as bar:
+            return play_match(
                 self.game,
                 gating_agent(self.game, latest, gate.simulations, seed, self.precision,
                              **self._search_mode()),
@@ -273,55 +342,28 @@ class Run:
                 gate.games, opening_plies=gate.opening_moves, seed=seed,
                 on_game_end=lambda: bar.update(1),
             )
-        evaluation = None
-        ev = cfg.evaluation
-        if self.reference is not None and ev.games > 0 and iteration % ev.every == 0:
-            with self._bar(ev.games, f"{label} vs {ev.opponent}") as bar:
-                evaluation = play_match(
-                    self.game,
-                    gating_agent(self.game, latest, ev.simulations, cfg.seed, self.precision,
-                             **self._search_mode()),
-                    self.reference, ev.games, opening_plies=gate.opening_moves,
-                    seed=cfg.seed, on_game_end=lambda: bar.update(1),
-                )  # the same openings every time: comparable across generations
-        arena_seconds = time.perf_counter() - arena_start
-        ground_truth = self._ground_truth(latest, iteration)
-        promoted = gate.always_promote or result.score >= gate.threshold
-        best_generation = self.state["best_generation"]
-        elo = dict(self.state["elo"])
-        elo[str(iteration)] = elo[str(best_generation)] + result.chain_elo
 
-        if promoted:
-            best_generation = iteration
-        record = {
-            "iteration": iteration,
-            "generation": iteration,
-            "best_generation": best_generation,
-            "promoted": promoted,
-            "policy_loss": train_stats.policy_loss,
-            "value_loss": train_stats.value_loss,
-            "value_loss_by_stage": train_stats.value_loss_by_stage,
-            "policy_entropy": train_stats.policy_entropy,
-            "target_entropy": train_stats.target_entropy,
-            "learning_rate": train_stats.learning_rate,
-            "training_steps": step,
-            "samples_seen": step * cfg.training.batch_size,
-            "buffer_size": len(self.buffer),
-            "selfplay": {**asdict(play_stats),
-                         "games_per_second": play_stats.games_per_second,
-                         "positions_per_second": play_stats.positions_per_second},
-            "arena": result.as_dict(),
-            "evaluation": evaluation and {"opponent": ev.opponent,
-                                          "simulations": ev.simulations,
-                                          **evaluation.as_dict()},
-            "ground_truth": ground_truth,
-            "elo": elo[str(iteration)],
-            "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
-                        "arena": arena_seconds, "total": time.perf_counter() - started},
-        }
-        with _interrupts_deferred():
-            self._save(record, latest, optimizer, elo)
-        return record
+    def _evaluate(self, latest: PolicyValueNet, iteration: int) -> MatchResult | None:
+        """A match against the fixed opponent, when due: the same openings every time, so
+        the scores compare across generations."""
+        ev = self.config.evaluation
+        if self.reference is None or ev.games == 0 or iteration % ev.every:
+            return None
+        with self._bar(ev.games, f"{self._label(iteration)} vs {ev.opponent}") as bar:
+            return play_match(
+                self.game,
+                gating_agent(self.game, latest, ev.simulations, self.config.seed,
+                             self.precision, **self._search_mode()),
+                self.reference, ev.games, opening_plies=self.config.gating.opening_moves,
+                seed=self.config.seed, on_game_end=lambda: bar.update(1),
+            )
+
+    def _held_out_losses(self, net: PolicyValueNet) -> dict | None:
+        held = self.buffer.held_out
+        if held is None:
+            return None
+        return {**held_out_losses(net, held, self.config.training, self.dtype),
+                "positions": len(held)}
 
     def _ground_truth(self, net: PolicyValueNet, iteration: int) -> dict | None:
         """The raw network's mistake rate on the game's labelled positions, when due (None
@@ -346,26 +388,55 @@ class Run:
         result["seconds"] = time.perf_counter() - started
         return result
 
-    def _save(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
-        """Write an iteration's files: checkpoints and buffer first, state.json last (the
-        commit point that a resumed run starts from)."""
+    # ---- the commit ---------------------------------------------------------------------
+    def _commit(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
+        """Write the iteration's own files, then ``state.json`` naming them: the commit. A
+        crash before it leaves the last committed iteration as it was; after it, the
+        resumed run redoes what follows (``_after_commit``)."""
         iteration = record["iteration"]
+        _reached("saving:checkpoint", iteration)
         save_checkpoint(self._checkpoint(iteration), latest, iteration,
-                        record["training_steps"], extra={"elo": elo[str(iteration)]})
+                        record["training_steps"], extra={"elo": record["elo"]})
+        _reached("saving:optimizer", iteration)
+        optimizer_name = f"optimizer_{iteration:04d}.pt"
         optimizer_bytes = io.BytesIO()
         torch.save(optimizer.state_dict(), optimizer_bytes)
-        atomic_write_bytes(self.folder / "optimizer.pt",
+        atomic_write_bytes(self.folder / optimizer_name,
                            lambda handle: handle.write(optimizer_bytes.getvalue()))
-        _reached("saving", iteration)
-        if record["promoted"]:
-            self._publish_best(iteration)
-        _save_buffer(self.folder / "replay.npz", self.buffer, self.buffer_generation)
-        self.metrics.append(record)
+        _reached("saving", iteration)  # the SIGINT test's mid-save point
+        _reached("saving:samples", iteration)
+        self.buffer.save(self.folder)
+        _reached("saving:metrics", iteration)
+        metrics = [*self.metrics, record]
         _write_text(self.folder / "metrics.jsonl",
-                    "".join(json.dumps(_without_negative_zero(m)) + "\n" for m in self.metrics))
-        self.state = {"iteration": iteration, "best_generation": record["best_generation"],
-                      "training_step": record["training_steps"], "elo": elo}
-        _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
+                    "".join(json.dumps(_without_negative_zero(m)) + "\n" for m in metrics))
+        _reached("saving:state", iteration)
+        state = {"iteration": iteration, "best_generation": record["best_generation"],
+                 "training_step": record["training_steps"], "elo": elo,
+                 "optimizer": optimizer_name, "replay": self.buffer.state(),
+                 "wall_seconds": record["wall_seconds"]}
+        _write_text(self.folder / "state.json", json.dumps(state, indent=1))
+        self.state, self.metrics = state, metrics
+        _reached("saving:best", iteration)
+        self._after_commit()
+
+    def _after_commit(self) -> None:
+        """What follows from the committed state: ``best.pt`` the best generation's copy, and
+        no file the state no longer needs (older optimisers, evicted samples, the
+        pre-versioning ``optimizer.pt`` and ``replay.npz``, temporary files)."""
+        self._publish_best(self.state["best_generation"])
+        _reached("saving:cleanup", self.iteration)
+        keep = self.state["optimizer"]
+        for path in self.folder.glob("optimizer*.pt"):
+            if path.name != keep:
+                path.unlink()
+        if "replay" in self.state:
+            self.buffer.remove_stale_files(self.folder)
+            legacy = self.folder / "replay.npz"
+            if legacy.exists():
+                legacy.unlink()
+        for path in [*self.folder.glob(".*.tmp*"), *self.folder.glob("samples/.*.tmp*")]:
+            path.unlink()
 
     def run(self, iterations: int) -> None:
         """Iterate until the run has ``iterations``, one summary line after each."""
@@ -392,9 +463,11 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
         f"iter {record['iteration']}/{target}",
         f"{play['positions_per_second']:.0f} pos/s",
         f"loss {record['policy_loss']:.3f}/{record['value_loss']:.3f}",  # policy/value
-        f"arena {arena['wins']}-{arena['draws']}-{arena['losses']} "
-        + ("promoted" if record["promoted"] else f"kept {record['best_generation']}"),
     ]
+    if arena:
+        parts.append(f"arena {arena['wins']}-{arena['draws']}-{arena['losses']} "
+                     + ("promoted" if record["promoted"]
+                        else f"kept {record['best_generation']}"))
     evaluation = record.get("evaluation")
     if evaluation:
         parts.append(f"vs {evaluation['opponent']} {evaluation['score']:.2f}")

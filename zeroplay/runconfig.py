@@ -19,6 +19,11 @@ class SelfPlayConfig:
     # game ends starts the next at once. 0: all the iteration's games at once (lock-step).
     parallel_games: int = setting(0, 0)
     simulations: int = setting(100, 1)
+    # Playout-cap randomisation (KataGo; Wu 2019): this share of moves gets the full search
+    # (with root noise) and becomes a training sample; the others get a cheap search of
+    # cheap_simulations, without noise, and are played but not recorded. 1: every move full.
+    full_search_fraction: float = setting(1.0, 0, 1, open_low=True)
+    cheap_simulations: int = setting(32, 1)
     c_puct: float = setting(1.5, 0, open_low=True)
     fpu_reduction: float = setting(0.25, 0, 2)
     dirichlet_epsilon: float = setting(0.25, 0, 1)
@@ -26,7 +31,8 @@ class SelfPlayConfig:
     temperature_moves: int = setting(8, 0)
     # Share of moves played uniformly at random (the position's search target is still
     # recorded): reaches positions that good play never visits, which the raw policy must
-    # also handle.
+    # also handle. The positions before a random move learn their search value, not the
+    # outcome the random move may have spoilt.
     random_move_fraction: float = setting(0.0, 0, 1, open_high=True)
     # Network outputs kept for positions met again (transpositions, shared openings, mirror
     # images): slots of the evaluation cache, 40 bytes each for Connect Four; 0 = no cache.
@@ -38,6 +44,9 @@ class SelfPlayConfig:
     # Dirichlet noise (the Gumbel draw explores); temperature_moves then does nothing.
     search: str = "puct"
     max_considered_actions: int = setting(16, 1)  # Gumbel: root moves sampled
+    # Gumbel: scale of the root's Gumbel draw in self-play (exploration); agents that play
+    # to win (gating, evaluation, arena) use 0.
+    gumbel_scale: float = setting(1.0, 0, 10)
 
 
 @dataclass(frozen=True)
@@ -47,8 +56,19 @@ class TrainingConfig:
     learning_rate: float = setting(2e-3, 0, 10, open_low=True)
     learning_rate_decay: float = setting(1.0, 0, 1, open_low=True)  # factor per iteration
     min_learning_rate: float = setting(1e-4, 0, 10)
-    weight_decay: float = setting(1e-4, 0, 1, open_high=True)
-    window_generations: int = setting(8, 1)  # replay buffer: samples of the last N iterations
+    # AdamW's decoupled decay: each step shrinks the weights by learning_rate x this
+    # (2e-5 at 2e-3: what AlphaZero's L2 of 1e-4 does under SGD at a learning rate of 0.1).
+    weight_decay: float = setting(1e-2, 0, 1, open_high=True)
+    # Replay window (KataGo's): every position up to window_min_positions (c); beyond, c x
+    # (1 + window_scale x ((N / c) ** window_exponent - 1) / window_exponent) of the N
+    # generated so far. Whole iterations leave, oldest first.
+    window_min_positions: int = setting(20_000, 1)
+    window_exponent: float = setting(0.75, 0, 1, open_low=True)
+    window_scale: float = setting(0.4, 0, 10, open_low=True)
+    window_generations: int = setting(0, 0)  # and no older than this many iterations (0: any)
+    # Every N-th game of an iteration is held out of training; the losses on those of the
+    # last 4 iterations are logged (over-fitting shows as a gap). 0: none held out.
+    held_out_every: int = setting(20, 0)
     # Value target = (1 - w) * final outcome + w * root search value. The outcome is exact
     # but noisy (one game; exploration moves late in it); the search value is less noisy
     # and exact where the solver proved the root.
@@ -195,6 +215,10 @@ def validate(config: RunConfig) -> RunConfig:
     if config.selfplay.search not in SEARCH_MODES:
         raise ConfigError(f"[selfplay] search = {config.selfplay.search!r}: expected one of "
                           f"{', '.join(SEARCH_MODES)}")
+    sp = config.selfplay
+    if sp.full_search_fraction < 1 and sp.cheap_simulations > sp.simulations:
+        raise ConfigError(f"[selfplay] cheap_simulations = {sp.cheap_simulations}: expected "
+                          f"at most simulations ({sp.simulations})")
     game = get_game(config.game)
     if config.gating.opening_moves >= game.max_game_length:
         raise ConfigError(f"[gating] opening_moves = {config.gating.opening_moves}: expected "

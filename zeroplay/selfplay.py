@@ -18,8 +18,9 @@ from zeroplay.searcher import Searcher
 
 @dataclass
 class Samples:
-    """Training targets: input planes, legal masks, visit distributions, outcomes, plies,
-    and the root search's value (training can mix it into the value target)."""
+    """Training targets: input planes, legal masks, search policies, value targets (the
+    outcome), plies, the root search's value (training can mix it into the value target)
+    and the game each sample came from."""
 
     planes: np.ndarray  # (n, planes, rows, cols) float32
     legal: np.ndarray  # (n, actions) bool
@@ -27,8 +28,9 @@ class Samples:
     value: np.ndarray  # (n,) float32: final result from that position's side to move
     ply: np.ndarray  # (n,) int16
     search_value: np.ndarray  # (n,) float32: root value (the proven one where solved)
+    game: np.ndarray  # (n,) int32: the game it came from (its index in its iteration)
 
-    FIELDS = ("planes", "legal", "policy", "value", "ply", "search_value")
+    FIELDS = ("planes", "legal", "policy", "value", "ply", "search_value", "game")
 
     def __len__(self) -> int:
         return len(self.value)
@@ -41,11 +43,19 @@ class Samples:
         return Samples(*(np.concatenate([getattr(p, f) for p in parts])
                          for f in Samples.FIELDS))
 
+    @staticmethod
+    def empty(game: Game) -> Samples:
+        return Samples(np.zeros((0, game.num_planes, *game.board_shape), dtype=np.float32),
+                       np.zeros((0, game.num_actions), dtype=np.bool_),
+                       np.zeros((0, game.num_actions), dtype=np.float32),
+                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int16),
+                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int32))
+
 
 @dataclass
 class SelfPlayStats:
     games: int
-    positions: int
+    positions: int  # recorded as training samples (with playout caps, the full searches)
     seconds: float
     inference_seconds: float
     search_seconds: float  # inside the search, evaluator calls excluded
@@ -60,6 +70,7 @@ class SelfPlayStats:
     cache_hits: int = 0  # of which answered from it, without a network call
     evaluator_calls: int = 0  # batches of leaves handed to the evaluator
     leaves_evaluated: int = 0  # leaves in them (their mean size: the batch the network sees)
+    moves: int = 0  # moves played, recorded or not
 
     @property
     def mean_batch(self) -> float:
@@ -78,7 +89,23 @@ def search_config(cfg: SelfPlayConfig) -> SearchConfig:
     return SearchConfig(simulations=cfg.simulations, c_puct=cfg.c_puct,
                         fpu_value=-cfg.fpu_reduction, fpu_relative=True,
                         dirichlet_epsilon=cfg.dirichlet_epsilon, search=cfg.search,
-                        max_considered_actions=cfg.max_considered_actions)
+                        max_considered_actions=cfg.max_considered_actions,
+                        gumbel_scale=cfg.gumbel_scale)
+
+
+def game_samples(game: Game, index: int, history: list, winner: int,
+                 before_random: int) -> Samples:
+    """One game's training samples. The value target is the final outcome, except for the
+    first ``before_random`` positions (those before the game's last random move), which
+    take their own search value: a random move's result is not theirs to learn."""
+    planes, legal, policy, players, plies, values = zip(*history, strict=True)
+    outcome = np.array([0.0 if winner == 0 else (1.0 if p == winner else -1.0)
+                        for p in players], dtype=np.float32)
+    search_value = np.array(values, dtype=np.float32)
+    outcome[:before_random] = search_value[:before_random]
+    return Samples(np.stack(planes), np.stack(legal), np.stack(policy), outcome,
+                   np.array(plies, dtype=np.int16), search_value,
+                   np.full(len(outcome), index, dtype=np.int32))
 
 
 def play_games(
@@ -106,6 +133,8 @@ def play_games(
     ]
     winners: list[int | None] = [None] * num_games
     resigned = [False] * num_games
+    before_random = [0] * num_games
+    moves_played = 0  # positions recorded before the game's last random move
     states = np.zeros((pool, STATE_SIZE), dtype=np.int64)
     game_of = np.zeros(pool, dtype=np.int64)  # the game each slot is playing
     started = 0
@@ -130,22 +159,32 @@ def play_games(
     for slot in range(pool):
         begin(slot)
     live = np.arange(pool)
+    noisy_search = cfg.dirichlet_epsilon > 0 and not gumbel  # Gumbel explores by its draw
     while len(live):
-        # Gumbel search explores by its own draw at the root: no Dirichlet noise.
-        searcher.search(live, add_noise=cfg.dirichlet_epsilon > 0 and not gumbel)
+        full = rng.random(len(live)) < cfg.full_search_fraction  # playout-cap randomisation
+        if noisy_search and searcher.config.reuse_tree:
+            # Noise mixed into a kept root would only steer the few simulations still to
+            # come, and the target would be the unnoised search's: full searches start
+            # afresh (the evaluation cache still answers for the positions seen before).
+            for slot in live[full]:
+                searcher.set_root(slot, states[slot])
+        searcher.search(live, simulations=np.where(full, cfg.simulations,
+                                                   cfg.cheap_simulations),
+                        add_noise=full & noisy_search)
         temperatures = np.where(states[live, PLY] < cfg.temperature_moves, 1.0, 0.0)
         step = searcher.step(live, temperatures)
         moving, actions, still = [], [], []
         for row, slot in enumerate(live):
             state, index = states[slot], game_of[slot]
-            visits = step.visits[row].astype(np.float32)
             player, value = game.to_move(state), float(step.values[row])
-            # Gumbel's policy target is its improved policy (the paper's, and mctx's
-            # action_weights); PUCT's the visit distribution.
-            target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
-                      else visits / visits.sum())
-            history[index].append((game.encode(state), game.legal_mask(state), target,
-                                   player, int(state[PLY]), value))
+            if full[row]:
+                # Gumbel's policy target is its improved policy (the paper's, and mctx's
+                # action_weights); PUCT's the visit distribution.
+                visits = step.visits[row].astype(np.float32)
+                target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
+                          else visits / visits.sum())
+                history[index].append((game.encode(state), game.legal_mask(state), target,
+                                       player, int(state[PLY]), value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[index]:
                     resigned[index] = True
@@ -157,8 +196,12 @@ def play_games(
             action = int(step.actions[row])
             if cfg.random_move_fraction > 0 and rng.random() < cfg.random_move_fraction:
                 action = int(rng.choice(np.flatnonzero(game.legal_mask(state))))
+                if action != int(step.actions[row]):
+                    # The outcome now tells of the random move, not of the positions before.
+                    before_random[index] = len(history[index])
             moving.append(slot)
             actions.append(action)
+        moves_played += len(moving)
         if moving:
             next_states, finished = searcher.advance_many(np.array(moving), np.array(actions))
             for slot, next_state, done in zip(moving, next_states, finished, strict=True):
@@ -166,16 +209,9 @@ def play_games(
                 if not done or end(slot, game.winner(next_state)):
                     still.append(slot)
         live = np.array(sorted(still), dtype=np.int64)
-    parts = []
-    for index in range(num_games):
-        planes, legal, policy, players, plies, values = zip(*history[index], strict=True)
-        winner = winners[index]
-        outcome = [0.0 if winner == 0 else (1.0 if p == winner else -1.0) for p in players]
-        parts.append(Samples(np.stack(planes), np.stack(legal), np.stack(policy),
-                             np.array(outcome, dtype=np.float32),
-                             np.array(plies, dtype=np.int16),
-                             np.array(values, dtype=np.float32)))
-    samples = Samples.concat(parts)
+    parts = [game_samples(game, index, history[index], winners[index], before_random[index])
+             for index in range(num_games) if history[index]]
+    samples = Samples.concat(parts) if parts else Samples.empty(game)
     false_resignations = sum(
         1 for index in range(num_games)
         if would_resign_player[index] and winners[index] != 3 - would_resign_player[index]
@@ -192,6 +228,6 @@ def play_games(
         cache_lookups=getattr(evaluator, "lookups", 0),
         cache_hits=getattr(evaluator, "hits", 0),
         evaluator_calls=searcher.evaluator_calls,
-        leaves_evaluated=searcher.leaves_evaluated,
+        leaves_evaluated=searcher.leaves_evaluated, moves=moves_played,
     )  # fmt: skip
     return samples, stats

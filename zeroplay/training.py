@@ -43,6 +43,29 @@ class TrainStats:
     value_loss_by_stage: dict[str, float]  # opening / middle / end: thirds of the longest game
 
 
+def held_out_losses(net: PolicyValueNet, samples: Samples, cfg: TrainingConfig,
+                    dtype: torch.dtype = torch.float32) -> dict[str, float]:
+    """The policy and value losses on samples never trained on (the held-out games), with
+    the value target training uses: a gap to the training losses is over-fitting."""
+    device = next(net.parameters()).device
+    net.eval()
+    with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16,
+                                         enabled=dtype == torch.bfloat16):
+        logits, value = net(torch.from_numpy(samples.planes).to(device))
+    log_p = masked_log_softmax(logits.float(), torch.from_numpy(samples.legal).to(device))
+    policy = torch.from_numpy(samples.policy).to(device)
+    policy_loss = -(policy * log_p).sum(dim=1).mean()
+    target = torch.from_numpy(value_target(samples, cfg)).to(device)
+    value_loss = torch.mean((value.float() - target) ** 2)
+    return {"policy_loss": float(policy_loss), "value_loss": float(value_loss)}
+
+
+def value_target(samples: Samples, cfg: TrainingConfig) -> np.ndarray:
+    """``(1 - w) * outcome + w * search value``, w = ``value_target_search_weight``."""
+    weight = cfg.value_target_search_weight
+    return ((1.0 - weight) * samples.value + weight * samples.search_value).astype(np.float32)
+
+
 def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Optimizer:
     return torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate,
                              weight_decay=cfg.weight_decay)
@@ -80,15 +103,14 @@ def train(
     stage_edges = np.array([game.max_game_length / 3, 2 * game.max_game_length / 3])
     for _ in range(cfg.steps_per_iteration):
         rows = rng.integers(len(buffer), size=min(cfg.batch_size, len(buffer)))
-        planes, legal, policy = buffer.planes[rows], buffer.legal[rows], buffer.policy[rows]
+        batch = buffer.select(rows)
+        planes, legal, policy = batch.planes, batch.legal, batch.policy
         if cfg.augment:
             planes, legal, policy, _ = augment(game, planes, legal, policy, rng)
         x = torch.from_numpy(planes).to(device).contiguous(memory_format=memory_format)
         mask = torch.from_numpy(legal).to(device)
         target_policy = torch.from_numpy(policy).to(device)
-        weight = cfg.value_target_search_weight
-        target_value = (1.0 - weight) * buffer.value[rows] + weight * buffer.search_value[rows]
-        target_value = torch.from_numpy(target_value.astype(np.float32)).to(device)
+        target_value = torch.from_numpy(value_target(batch, cfg)).to(device)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low_precision):
             logits, value = net(x)
         logits, value = logits.float(), value.float()

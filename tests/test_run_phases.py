@@ -1,0 +1,345 @@
+"""The learning loop's pieces one at a time: the replay window, held-out games, the
+learning-rate schedule, gating, the Elo chain, resignation, playout caps, exploration that
+does not bias targets; and the commit point, by crashing at every write and resuming."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from evaluators import PerfectTicTacToe
+
+from games import TICTACTOE
+from zeroplay import run as run_module
+from zeroplay.arena import match_result
+from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.replay import ReplayBuffer, read_samples, window_size
+from zeroplay.run import Run, chained_elo, promotes
+from zeroplay.runconfig import (
+    EvaluationConfig,
+    GatingConfig,
+    RunConfig,
+    SelfPlayConfig,
+    TrainingConfig,
+    to_toml,
+)
+from zeroplay.searcher import Searcher
+from zeroplay.selfplay import Samples, play_games
+from zeroplay.training import learning_rate
+
+TINY = RunConfig(
+    game="tictactoe",
+    iterations=3,
+    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
+    selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
+    training=TrainingConfig(batch_size=32, steps_per_iteration=5, window_min_positions=60,
+                            held_out_every=4),
+    gating=GatingConfig(games=4, simulations=8, opening_moves=0),
+    evaluation=EvaluationConfig(ground_truth_every=0),
+)
+
+
+def fake_samples(rows: int, games: int = 1) -> Samples:
+    n = rows
+    return Samples(np.zeros((n, 2, 3, 3), np.float32), np.ones((n, 9), np.bool_),
+                   np.full((n, 9), 1 / 9, np.float32), np.zeros(n, np.float32),
+                   np.zeros(n, np.int16), np.zeros(n, np.float32),
+                   (np.arange(n) * games // n).astype(np.int32))
+
+
+# ---- the replay buffer -----------------------------------------------------------------
+
+
+def test_window_follows_katagos_rule():
+    assert window_size(500, 1000, 0.75, 0.4) == 500  # everything, up to c
+    assert window_size(1000, 1000, 0.75, 0.4) == 1000
+    # c (1 + 0.4 ((N/c)^0.75 - 1) / 0.75), worked by hand for N = 16c: 16^0.75 = 8
+    assert window_size(16_000, 1000, 0.75, 0.4) == int(1000 * (1 + 0.4 * 7 / 0.75))
+    sizes = [window_size(n, 1000, 0.75, 0.4) for n in range(1000, 100_000, 1000)]
+    assert all(b >= a for a, b in itertools.pairwise(sizes))  # grows...
+    assert sizes[-1] < 99_000 / 4  # ...far more slowly than the data
+
+
+def test_whole_iterations_leave_oldest_first():
+    buffer = ReplayBuffer(min_positions=250, exponent=0.75, scale=0.4)
+    for iteration in range(1, 7):
+        buffer.add(iteration, fake_samples(100))
+        window = buffer.window()
+        sizes = [len(p) for p in buffer.parts]
+        # the kept iterations fill the window; without the oldest they would not
+        assert sum(sizes) >= min(window, 100 * iteration)
+        assert sum(sizes[1:]) < window
+    # 600 seen: window 250 (1 + 0.4 (2.4^0.75 - 1) / 0.75) = 373; 300 would fall short
+    assert buffer.window() == 373 and buffer.iterations == [3, 4, 5, 6]
+    assert buffer.positions_seen == 600
+    capped = ReplayBuffer(min_positions=10_000, max_iterations=2)
+    for iteration in range(1, 5):
+        capped.add(iteration, fake_samples(100))
+    assert capped.iterations == [3, 4]
+
+
+def test_held_out_games_are_whole_and_never_trained_on():
+    buffer = ReplayBuffer(min_positions=10_000, held_out_every=4)
+    samples = fake_samples(80, games=8)
+    samples.value[:] = np.arange(80)  # tell rows apart
+    buffer.add(1, samples)
+    held = buffer.held_out
+    assert set(held.game.tolist()) == {3, 7}  # games 3 and 7 of 0..7, every row of them
+    assert len(held) == 20
+    assert not set(held.value.tolist()) & set(buffer.training.value.tolist())
+    assert len(buffer.training) + len(held) == 80
+
+
+# ---- schedule, gating, Elo ----------------------------------------------------------------
+
+
+def test_learning_rate_schedule():
+    cfg = TrainingConfig(learning_rate=1e-2, learning_rate_decay=0.5, min_learning_rate=1e-3)
+    assert [learning_rate(cfg, i) for i in range(5)] == [1e-2, 5e-3, 2.5e-3, 1.25e-3, 1e-3]
+    assert learning_rate(cfg, 50) == 1e-3  # the floor
+
+
+def test_gating_promotes_at_the_threshold_and_keeps_below():
+    gate = GatingConfig(threshold=0.55)
+    assert promotes(match_result(11, 0, 9), gate)  # 0.55
+    assert not promotes(match_result(10, 1, 9), gate)  # 0.525
+    assert not promotes(None, gate)
+    assert promotes(match_result(0, 0, 20), replace(gate, always_promote=True))
+    assert promotes(None, replace(gate, always_promote=True))
+
+
+def test_elo_chains_from_the_best_generation():
+    elo = {"0": 0.0, "3": 120.0}
+    win = match_result(15, 0, 5)  # 0.75: +191 Elo
+    assert chained_elo(elo, 4, 3, win) == pytest.approx(120 + 400 * math.log10(3))
+    assert chained_elo(elo, 4, 0, win) == pytest.approx(400 * math.log10(3))
+    assert chained_elo(elo, 4, 3, None) is None
+    perfect = match_result(20, 0, 0)  # no finite Elo: half a game short of perfect
+    assert chained_elo(elo, 4, 3, perfect) == pytest.approx(120 + 400 * math.log10(39))
+
+
+# ---- self-play targets --------------------------------------------------------------------
+
+
+def games_of(samples: Samples) -> list[np.ndarray]:
+    return [np.flatnonzero(samples.game == g) for g in np.unique(samples.game)]
+
+
+def test_false_resignations_are_counted_in_games_that_play_on():
+    cfg = SelfPlayConfig(games_per_iteration=48, simulations=24, temperature_moves=9,
+                         resign_threshold=-0.9, no_resign_fraction=1.0)
+    samples, stats = play_games(TICTACTOE, PerfectTicTacToe(), cfg, seed=3)
+    would, false = 0, 0  # recounted from the samples: the first position below threshold
+    for rows in games_of(samples):
+        low = rows[samples.search_value[rows] < -0.9]
+        if len(low):
+            would += 1
+            false += samples.value[low[0]] != -1.0  # that side did not lose after all
+    assert stats.resignations == 0
+    assert stats.would_resign == would > 0
+    assert stats.false_resignations == false
+
+
+def test_resigned_games_end_at_the_resignation_as_losses():
+    cfg = SelfPlayConfig(games_per_iteration=48, simulations=24, temperature_moves=9,
+                         resign_threshold=-0.9, no_resign_fraction=0.0)
+    samples, stats = play_games(TICTACTOE, PerfectTicTacToe(), cfg, seed=3)
+    resigned = 0
+    for rows in games_of(samples):
+        low = rows[samples.search_value[rows] < -0.9]
+        if len(low):
+            resigned += 1
+            assert low[0] == rows[-1] and samples.value[rows[-1]] == -1.0
+    assert stats.resignations == resigned > 0
+
+
+def test_playout_caps_record_only_full_searches_and_noise_only_them(monkeypatch):
+    calls = []
+    original = Searcher.search
+
+    def spy(self, slots, simulations=None, add_noise=False):
+        calls.append((np.array(simulations), np.array(add_noise)))
+        return original(self, slots, simulations, add_noise)
+
+    monkeypatch.setattr(Searcher, "search", spy)
+    cfg = SelfPlayConfig(games_per_iteration=16, simulations=24, cheap_simulations=4,
+                         full_search_fraction=0.25)
+    net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    samples, stats = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=0)
+    sims = np.concatenate([c[0] for c in calls])
+    noise = np.concatenate([np.broadcast_to(c[1], c[0].shape) for c in calls])
+    assert set(sims.tolist()) == {4, 24}
+    assert np.array_equal(noise, sims == 24)  # noise at the full searches, only there
+    assert stats.positions == len(samples) == (sims == 24).sum()
+    assert stats.moves == len(sims) and 0.15 < stats.positions / stats.moves < 0.35
+
+
+class PeakedPriors:
+    """Prior 0.96 on the lowest legal move, value 0: only noise sends visits elsewhere."""
+
+    compiled_kind = None
+    needs_planes = False
+
+    def evaluate(self, game, planes, legal, states):
+        priors = legal * (0.04 / np.maximum(1, legal.sum(axis=1, keepdims=True) - 1))
+        first = legal.argmax(axis=1)
+        priors[np.arange(len(legal)), first] = 0.96
+        return priors.astype(np.float32), np.zeros(len(legal), dtype=np.float32)
+
+
+def test_root_noise_reaches_the_policy_target_on_reused_trees(monkeypatch):
+    # A noised search must be the search the noise asked for: the same targets as searches
+    # that never keep a tree (where noise is mixed in before the first simulation), not a
+    # kept root's visits with a few noised simulations on top.
+    import zeroplay.selfplay as selfplay
+
+    cfg = SelfPlayConfig(games_per_iteration=12, simulations=64, dirichlet_epsilon=0.5,
+                         temperature_moves=4)
+    reused, _ = play_games(TICTACTOE, PeakedPriors(), cfg, seed=4)
+    config = selfplay.search_config(cfg)
+    assert config.reuse_tree
+    monkeypatch.setattr(selfplay, "search_config",
+                        lambda c: replace(config, reuse_tree=False))
+    fresh, _ = play_games(TICTACTOE, PeakedPriors(), cfg, seed=4)
+    assert len(reused) == len(fresh) and np.array_equal(reused.policy, fresh.policy)
+    assert (reused.ply > 0).sum() > 50  # most of them on what would have been kept trees
+
+
+def test_positions_before_a_random_move_learn_their_search_value():
+    cfg = SelfPlayConfig(games_per_iteration=24, simulations=16, random_move_fraction=0.3)
+    net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=0)
+    from_search = samples.value == samples.search_value
+    outcome = np.isin(samples.value, (-1.0, 0.0, 1.0))
+    assert outcome.sum() > len(samples) / 3  # games do end in outcomes
+    checked = 0
+    for rows in games_of(samples):
+        # A prefix of the game learns its search values, the rest the outcome.
+        flags = from_search[rows] & ~outcome[rows]
+        if flags.any():
+            last = np.flatnonzero(flags)[-1]
+            assert np.all(from_search[rows][: last + 1])
+            assert np.all(outcome[rows][last + 1:])
+            checked += 1
+    assert checked >= 5
+
+
+# ---- the commit point ---------------------------------------------------------------------
+
+WRITE_POINTS = ["saving:checkpoint", "saving:optimizer", "saving:samples", "saving:metrics",
+                "saving:state", "saving:best", "saving:cleanup"]
+TIMINGS = {"seconds", "wall_seconds", "games_per_second", "positions_per_second",
+           "inference_seconds", "search_seconds"}
+
+
+class Crash(BaseException):
+    pass
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def folder_contents(folder: Path) -> dict:
+    """What a resumed run must reproduce: files present, metrics without timings, the
+    state without wall time, the buffer's rows, the best network's and last network's
+    weights."""
+    state = json.loads((folder / "state.json").read_text())
+    state.pop("wall_seconds")
+    metrics = [_without_timings(json.loads(line))
+               for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    rows = {i: read_samples(folder / "samples" / f"{i:04d}.npz")
+            for i in state["replay"]["iterations"]}
+
+    def weights(name):
+        return torch.load(folder / name, weights_only=True)["weights"]
+
+    return {"files": sorted(str(p.relative_to(folder)) for p in folder.rglob("*")),
+            "state": state, "metrics": metrics, "rows": rows,
+            "best": weights("best.pt"), "last": weights(f"gen_{state['iteration']:04d}.pt")}
+
+
+def assert_same(a: dict, b: dict) -> None:
+    assert a["files"] == b["files"]
+    assert a["state"] == b["state"]
+    assert a["metrics"] == b["metrics"]
+    assert a["rows"].keys() == b["rows"].keys()
+    for i in a["rows"]:
+        for name in Samples.FIELDS:
+            assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
+    for which in ("best", "last"):
+        for key, tensor in a[which].items():
+            assert torch.equal(tensor, b[which][key]), (which, key)
+
+
+def start_run(folder: Path) -> Run:
+    return Run.open(folder, "tictactoe", TINY, torch.device("cpu"), quiet=True,
+                    precision="float32")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> dict:
+    """The uninterrupted run's folder after iterations 2 and 3."""
+    folder = tmp_path_factory.mktemp("whole") / "run"
+    run = start_run(folder)
+    run.run(2)
+    after_two = folder_contents(folder)
+    run.run(3)
+    return {2: after_two, 3: folder_contents(folder)}
+
+
+@pytest.mark.parametrize("point", WRITE_POINTS)
+def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
+                                                         uninterrupted):
+    folder = tmp_path / "run"
+    real = run_module._reached
+
+    def crash_at(where, iteration):
+        if (where, iteration) == (point, 2):
+            raise Crash
+        real(where, iteration)
+
+    monkeypatch.setattr(run_module, "_reached", crash_at)
+    with pytest.raises(Crash):
+        start_run(folder).run(3)
+    monkeypatch.setattr(run_module, "_reached", real)
+    committed = json.loads((folder / "state.json").read_text())["iteration"]
+    assert committed == (2 if point in ("saving:best", "saving:cleanup") else 1)
+    resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
+                       precision="float32")
+    resumed.run(2)
+    assert_same(folder_contents(folder), uninterrupted[2])
+    resumed.run(3)
+    assert_same(folder_contents(folder), uninterrupted[3])
+
+
+def test_kill_9_mid_save_then_resume_matches_an_uninterrupted_run(tmp_path, uninterrupted):
+    """A real process dying (os._exit, as under kill -9) between the sample file and the
+    state: the resumed command-line run ends as the uninterrupted one did."""
+    config = tmp_path / "tiny.toml"
+    config.write_text(to_toml(TINY))
+    folder = tmp_path / "run"
+    command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
+               "--run", str(folder), "--config", str(config), "--quiet",
+               "--precision", "float32", "--device", "cpu"]
+    killed = subprocess.run(command, capture_output=True, text=True, timeout=300,
+                            env={**os.environ, run_module.CRASH_AT_ENV: "saving:metrics:2"})
+    assert killed.returncode == 137
+    assert (folder / "samples" / "0002.npz").exists()  # written, never committed
+    assert json.loads((folder / "state.json").read_text())["iteration"] == 1
+    resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same(folder_contents(folder), uninterrupted[3])
