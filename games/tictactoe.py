@@ -133,14 +133,19 @@ class TicTacToe(Game):
 # The configuration ``zeroplay selfplay --game tictactoe`` starts from (README: the settings
 # table); it reaches perfect play in about 2 minutes on a 2-core CPU.
 RUN_DEFAULTS = {
-    "iterations": 60,
+    # README, "Shipped checkpoints": 40 iterations reach optimal play in all 4,520 positions
+    # in under a minute (the tuning runs are listed there).
+    "iterations": 40,
     "network": {"blocks": 2, "channels": 32, "value_hidden": 32},
     "selfplay": {"games_per_iteration": 128, "simulations": 64, "temperature_moves": 9,
-                 "random_move_fraction": 0.3},
-    "training": {"batch_size": 128, "steps_per_iteration": 150, "learning_rate_decay": 0.95,
-                 "window_generations": 6},
-    "gating": {"games": 20, "simulations": 64, "always_promote": True, "opening_moves": 0},
+                 "random_move_fraction": 0.5},
+    "training": {"batch_size": 128, "steps_per_iteration": 100, "learning_rate": 5e-3,
+                 "cosine_iterations": 40, "min_learning_rate": 1e-5,
+                 "value_target_search_weight": 0.5, "window_min_positions": 10_000},
+    # AlphaZero's rule: every new network plays the next games, so no gating match.
+    "gating": {"games": 0, "always_promote": True, "opening_moves": 0},
 }
+
 
 TICTACTOE = GAME = TicTacToe(
     name="tictactoe",

@@ -43,10 +43,11 @@ BAD_VALUES = {
     ("training", "window_exponent"): 0.0,
     ("training", "window_scale"): 0.0,
     ("training", "held_out_every"): -1,
+    ("training", "cosine_iterations"): -1,
     ("selfplay", "full_search_fraction"): 0.0,
     ("selfplay", "cheap_simulations"): 0,
     ("training", "value_target_search_weight"): "nan",
-    ("gating", "games"): 0,
+    ("gating", "games"): -1,
     ("gating", "simulations"): 0,
     ("gating", "threshold"): 1.2,
     ("gating", "opening_moves"): 9,  # tic-tac-toe has 9 moves in all

@@ -22,6 +22,7 @@ from games import TICTACTOE
 from zeroplay import run as run_module
 from zeroplay.arena import match_result
 from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.perfect import solve_all
 from zeroplay.replay import ReplayBuffer, read_samples, window_size
 from zeroplay.run import Run, chained_elo, promotes
 from zeroplay.runconfig import (
@@ -106,6 +107,10 @@ def test_learning_rate_schedule():
     cfg = TrainingConfig(learning_rate=1e-2, learning_rate_decay=0.5, min_learning_rate=1e-3)
     assert [learning_rate(cfg, i) for i in range(5)] == [1e-2, 5e-3, 2.5e-3, 1.25e-3, 1e-3]
     assert learning_rate(cfg, 50) == 1e-3  # the floor
+    cosine = replace(cfg, cosine_iterations=5)  # 1e-2 at iteration 1, 1e-3 at 5 and after
+    assert [learning_rate(cosine, i) for i in (1, 3, 5, 9)] == pytest.approx(
+        [1e-2, 5.5e-3, 1e-3, 1e-3])
+    assert learning_rate(cosine, 2) == pytest.approx(1e-3 + 9e-3 * (1 + math.sqrt(0.5)) / 2)
 
 
 def test_gating_promotes_at_the_threshold_and_keeps_below():
@@ -343,3 +348,30 @@ def test_kill_9_mid_save_then_resume_matches_an_uninterrupted_run(tmp_path, unin
     resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert_same(folder_contents(folder), uninterrupted[3])
+
+
+def test_proven_roots_teach_only_the_moves_that_keep_the_result():
+    values_by_planes = {TICTACTOE.encode(p.state).tobytes(): p.action_values
+                        for p in solve_all(TICTACTOE)}
+
+    def mass_on_worse_moves(proven_targets: bool) -> tuple[float, int]:
+        cfg = SelfPlayConfig(games_per_iteration=32, simulations=48, temperature_moves=9,
+                             proven_targets=proven_targets)
+        net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+        samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=5)
+        mass, proven = 0.0, 0
+        for planes, legal, policy, value in zip(samples.planes, samples.legal, samples.policy,
+                                                samples.search_value, strict=True):
+            if value not in (-1.0, 0.0, 1.0):
+                continue  # not proven (a proven root's value is exact)
+            action_values = values_by_planes[planes.tobytes()]
+            if value != action_values[legal].max() or value < 0:
+                continue  # a 0 that is only a mean, or a lost root (every move loses)
+            mass += policy[legal & (action_values < value)].sum()
+            proven += 1
+        return mass, proven
+
+    exact, proven = mass_on_worse_moves(True)
+    visits, _ = mass_on_worse_moves(False)
+    assert proven > 100
+    assert exact == 0.0 and visits > 1.0

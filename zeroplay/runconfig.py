@@ -37,6 +37,10 @@ class SelfPlayConfig:
     # Network outputs kept for positions met again (transpositions, shared openings, mirror
     # images): slots of the evaluation cache, 40 bytes each for Connect Four; 0 = no cache.
     cache_entries: int = setting(1 << 18, 0, 1 << 26)
+    # Where the search proved the root won or drawn, the policy target keeps only the moves
+    # proven to hold that result (the MCTS-solver's exact knowledge; visits stay their
+    # weights). Off: the visits (or Gumbel's improved policy) as they are.
+    proven_targets: bool = True
     resign_threshold: float = setting(-1.0, -1, 1)  # resign below this root value; -1 never
     no_resign_fraction: float = setting(0.2, 0, 1)  # games that never resign (false ones)
     # "puct" or "gumbel" (zeroplay.gumbel), for self-play, gating and evaluation searches.
@@ -56,6 +60,10 @@ class TrainingConfig:
     learning_rate: float = setting(2e-3, 0, 10, open_low=True)
     learning_rate_decay: float = setting(1.0, 0, 1, open_low=True)  # factor per iteration
     min_learning_rate: float = setting(1e-4, 0, 10)
+    # N > 0: a cosine from learning_rate down to min_learning_rate over iterations 1..N
+    # (then the minimum; learning_rate_decay is unused): the last networks settle instead of
+    # jittering at a still-large rate. 0: exponential decay by learning_rate_decay.
+    cosine_iterations: int = setting(0, 0)
     # AdamW's decoupled decay: each step shrinks the weights by learning_rate x this
     # (2e-5 at 2e-3: what AlphaZero's L2 of 1e-4 does under SGD at a learning rate of 0.1).
     weight_decay: float = setting(1e-2, 0, 1, open_high=True)
@@ -78,7 +86,7 @@ class TrainingConfig:
 
 @dataclass(frozen=True)
 class GatingConfig:
-    games: int = setting(40, 1)
+    games: int = setting(40, 0)  # 0: no gating match (always_promote must be on)
     simulations: int = setting(100, 1)
     threshold: float = setting(0.55, 0, 1)  # promote when the new network scores this
     always_promote: bool = False  # AlphaZero style: every new network becomes the best
@@ -215,6 +223,9 @@ def validate(config: RunConfig) -> RunConfig:
     if config.selfplay.search not in SEARCH_MODES:
         raise ConfigError(f"[selfplay] search = {config.selfplay.search!r}: expected one of "
                           f"{', '.join(SEARCH_MODES)}")
+    if config.gating.games == 0 and not config.gating.always_promote:
+        raise ConfigError("[gating] games = 0: no match to decide promotion by; set "
+                          "always_promote = true, or play games")
     sp = config.selfplay
     if sp.full_search_fraction < 1 and sp.cheap_simulations > sp.simulations:
         raise ConfigError(f"[selfplay] cheap_simulations = {sp.cheap_simulations}: expected "

@@ -255,6 +255,24 @@ class Searcher:
         gumbel.improved_policy(self.tree, slot, self.params, out)
         return out
 
+    def proven_policy(self, slot: int) -> np.ndarray | None:
+        """Where the search proved the root a win or a draw: the visit distribution over the
+        moves proven to keep that result (uniform over them where none was visited), by
+        action; None where the root is unproven or lost (every move then loses alike)."""
+        t = self.tree
+        if not t.solved[slot, 0] or -t.solved_value[slot, 0] < 0:
+            return None
+        result = -t.solved_value[slot, 0]  # for the side to move at the root
+        start = t.first_child[slot, 0]
+        children = range(start, start + t.num_children[slot, 0])
+        best = [c for c in children if t.solved[slot, c] and t.solved_value[slot, c] == result]
+        out = np.zeros(self.game.num_actions, dtype=np.float64)
+        for child in best:
+            out[t.action[slot, child]] = t.visits[slot, child]
+        if out.sum() == 0:
+            out[[t.action[slot, c] for c in best]] = 1.0
+        return out / out.sum()
+
     def visit_counts(self, slot: int) -> np.ndarray:
         visits = np.zeros(self.game.num_actions, dtype=np.int64)
         search.root_visits(self.tree, slot, self._visits)

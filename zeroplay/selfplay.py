@@ -183,6 +183,9 @@ def play_games(
                 visits = step.visits[row].astype(np.float32)
                 target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
                           else visits / visits.sum())
+                exact = searcher.proven_policy(slot) if step.proven[row] else None
+                if exact is not None and cfg.proven_targets:
+                    target = exact.astype(np.float32)
                 history[index].append((game.encode(state), game.legal_mask(state), target,
                                        player, int(state[PLY]), value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +73,12 @@ def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Opti
 
 
 def learning_rate(cfg: TrainingConfig, iteration: int) -> float:
+    """The rate for ``iteration`` (from 1): cosine over ``cosine_iterations`` when set,
+    else exponential decay; never below ``min_learning_rate``."""
+    if cfg.cosine_iterations:
+        done = min(1.0, (iteration - 1) / max(1, cfg.cosine_iterations - 1))
+        low, high = cfg.min_learning_rate, cfg.learning_rate
+        return low + (high - low) * 0.5 * (1.0 + math.cos(math.pi * done))
     return max(cfg.min_learning_rate, cfg.learning_rate * cfg.learning_rate_decay**iteration)
 
 
