@@ -150,8 +150,7 @@ class ConnectFour(Game):
 
 
 # The configuration ``zeroplay selfplay --game connect4`` starts from (README: the settings
-# table). 200 iterations take about 100 minutes on a 2-core CPU in bfloat16; the learning
-# rate reaches its floor at about the last one.
+# table and "Learning loop v2").
 RUN_DEFAULTS = {
     "iterations": 200,
     # 4x48 rather than 5x64: 2.3x the positions a second on a 2-core CPU, and self-play is
@@ -159,10 +158,11 @@ RUN_DEFAULTS = {
     "network": {"blocks": 4, "channels": 48, "value_hidden": 48},
     "selfplay": {"games_per_iteration": 128, "simulations": 160, "temperature_moves": 10},
     "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
-                 "learning_rate_decay": 0.985, "window_generations": 8,
+                 "learning_rate_decay": 0.985, "window_min_positions": 25_000,
                  "value_target_search_weight": 0.5},
-    "gating": {"games": 30, "simulations": 80, "threshold": 0.55, "opening_moves": 2},
-    "evaluation": {"opponent": "mcts:1000", "games": 20, "simulations": 200, "every": 5},
+    # No gating match: 30 games cannot tell a better network (README, "Gating").
+    "gating": {"games": 0, "always_promote": True, "opening_moves": 2},
+    "evaluation": {"opponent": "mcts:1000", "games": 20, "simulations": 200, "every": 25},
 }
 
 CONNECT4 = GAME = ConnectFour(

@@ -375,3 +375,27 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
     visits, _ = mass_on_worse_moves(False)
     assert proven > 100
     assert exact == 0.0 and visits > 1.0
+
+
+def test_a_run_folder_of_the_old_layout_resumes_and_is_converted(tmp_path):
+    folder = tmp_path / "run"
+    start_run(folder).run(1)
+    # Rewrite it as the loop before versioned files left it: one replay.npz with a
+    # generation column, optimizer.pt, a state.json naming neither.
+    samples = read_samples(folder / "samples" / "0001.npz")
+    np.savez(folder / "replay.npz", generation=np.ones(len(samples), dtype=np.int32),
+             **{name: getattr(samples, name) for name in Samples.FIELDS if name != "game"})
+    (folder / "optimizer_0001.pt").rename(folder / "optimizer.pt")
+    (folder / "samples" / "0001.npz").unlink()
+    state = json.loads((folder / "state.json").read_text())
+    for key in ("optimizer", "replay", "wall_seconds"):
+        del state[key]
+    (folder / "state.json").write_text(json.dumps(state))
+    resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
+                       precision="float32")
+    assert resumed.buffer.iterations == [1] and len(resumed.buffer) == len(samples)
+    resumed.run(2)
+    state = json.loads((folder / "state.json").read_text())
+    assert state["replay"]["iterations"] == [1, 2] and state["optimizer"] == "optimizer_0002.pt"
+    assert not (folder / "replay.npz").exists() and not (folder / "optimizer.pt").exists()
+    assert np.array_equal(read_samples(folder / "samples" / "0001.npz").value, samples.value)

@@ -189,9 +189,9 @@ class Run:
         state_path = self.folder / "state.json"
         if not state_path.exists():
             return  # interrupted before the first iteration finished: start afresh
-        self.state = {**self.state, **json.loads(state_path.read_text())}
-        if "optimizer" not in json.loads(state_path.read_text()):
-            self.state["optimizer"] = "optimizer.pt"  # a run from before versioned files
+        stored = json.loads(state_path.read_text())
+        # A run from before versioned files: one optimizer.pt, no wall time.
+        self.state = {**self.state, "optimizer": "optimizer.pt", **stored}
         done = self.state["iteration"]
         metrics_path = self.folder / "metrics.jsonl"
         if metrics_path.exists():

@@ -1,0 +1,56 @@
+"""How much a gating match decides: the promotion rate of a clearly stronger candidate (the
+shipped network with twice the simulations of the best it meets) under the gate of the old
+Connect Four defaults (30 games, 80 simulations, threshold 0.55).
+
+    python benchmarks/gating_noise.py [--matches 20] [--games 30] [--simulations 80]
+        [--threshold 0.55]
+
+Each match is a gating match as ``zeroplay selfplay`` plays it (``zeroplay.run``'s agents,
+colours alternating, 2-move random openings), with its own seed. Run from the repository
+root with ``PYTHONPATH=.``. Measured figures: README, "Gating".
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from checkpoints import shipped_checkpoint
+from games import CONNECT4
+from zeroplay.arena import play_match
+from zeroplay.checkpoint import load_checkpoint
+from zeroplay.run import gating_agent
+
+
+def promotion_rate(candidate_sims: int, best_sims: int, matches: int, games: int,
+                   threshold: float) -> tuple[float, list[float]]:
+    net, _ = load_checkpoint(shipped_checkpoint("connect4"), CONNECT4)
+    scores = []
+    for seed in range(matches):
+        result = play_match(CONNECT4, gating_agent(CONNECT4, net, candidate_sims, seed),
+                            gating_agent(CONNECT4, net, best_sims, seed + 1), games,
+                            opening_plies=2, seed=1000 + seed)
+        scores.append(result.score)
+    return float(np.mean(np.array(scores) >= threshold)), scores
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--matches", type=int, default=20)
+    parser.add_argument("--games", type=int, default=30)
+    parser.add_argument("--simulations", type=int, default=80)
+    parser.add_argument("--threshold", type=float, default=0.55)
+    args = parser.parse_args()
+    # (The same network at equal simulations is no test: its search is deterministic, so
+    # each colour-swapped pair of games mirrors and every match scores 0.5.)
+    candidate = 2 * args.simulations
+    rate, scores = promotion_rate(candidate, args.simulations, args.matches, args.games,
+                                  args.threshold)
+    print(f"stronger candidate ({candidate} vs {args.simulations} sims): promoted in "
+          f"{rate:.0%} of {args.matches} matches of {args.games} games; mean score "
+          f"{np.mean(scores):.3f}, spread (sd) {np.std(scores):.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
