@@ -531,6 +531,8 @@ def test_the_iteration_line_fits_a_terminal_and_shows_progress():
     assert len(line) <= 120, line
     assert line.startswith("iter 134/200") and "kept 131" in line
     assert "2h01m" in line and "ETA 59m59s" in line and "optimal 95.9%" in line
+    ungated = summary_line({**record, "arena": None, "promoted": True}, 200, 60, 60)
+    assert "arena" not in ungated and "optimal 95.9%" in ungated
 
 
 def test_continuous_slots_play_every_game_with_a_bounded_batch():

@@ -184,9 +184,11 @@ def _add_selfplay(commands) -> None:
         help="train a network by self-play (starts or resumes a run folder)",
         description=(
             "Train by self-play: each iteration plays games with the best network, trains "
-            "on the replay buffer, and matches the new network against the best. DIR holds "
-            "the configuration, checkpoints, metrics and buffer; running the same command "
-            "again resumes. Ctrl-C stops cleanly (the last finished iteration is kept)."
+            "the latest on the replay window, gates it against the best where the "
+            "configuration asks (Connect Four and tic-tac-toe promote every network), and "
+            "logs its mistake rate against perfect play. DIR holds the configuration, "
+            "checkpoints, metrics and samples; running the same command again resumes. "
+            "Ctrl-C, a crash or kill -9 loses at most the iteration in progress."
         ),
     )
     _add_game(selfplay)
