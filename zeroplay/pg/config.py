@@ -1,0 +1,233 @@
+"""The configuration of a policy-gradient run: typed dataclasses with checked ranges, stored
+as TOML in the run folder (``config.toml``), like ``zeroplay.runconfig`` for self-play."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from zeroplay.config import SettingError, check_ranges, setting
+from zeroplay.errors import UserError
+from zeroplay.network import NetworkConfig
+from zeroplay.runconfig import ConfigError, _typed
+
+ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
+BASELINES = ("none", "value")
+
+
+class PGConfigError(UserError):
+    """A policy-gradient configuration with an unknown key, a wrong type or a bad value."""
+
+
+@dataclass(frozen=True)
+class UpdateConfig:
+    """What every algorithm shares: the batch of games behind one update and the loss."""
+
+    games_per_update: int = setting(128, 1, 65536)
+    learning_rate: float = setting(3e-3, 0, 10, open_low=True)
+    entropy_beta: float = setting(0.03, 0, 10)  # weight of the entropy bonus beta * H(pi)
+    value_coef: float = setting(0.5, 0, 100)  # weight of the value loss (the critic)
+    gamma: float = setting(1.0, 0, 1)  # discount; 1 for board games (one reward, at the end)
+    gae_lambda: float = setting(0.9, 0, 1)  # a2c / a3c / ppo / trpo advantages: GAE(lambda)
+    baseline: str = "value"  # reinforce: "none" (plain returns) or "value" (G_t - V(s_t))
+    max_grad_norm: float = setting(1.0, 0, open_low=True)
+    weight_decay: float = setting(1e-4, 0, 1, open_high=True)
+    # Every player sees each position through a random board symmetry (and moves through
+    # it): the learner meets every orientation of what it plays, and stays on-policy.
+    symmetries: bool = True
+    # After each update the BatchNorm statistics move this share toward the batch's (0: set
+    # to the batch's each time).
+    batchnorm_momentum: float = setting(0.1, 0, 1)
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    epsilon: float = setting(0.2, 0, 1, open_low=True, open_high=True)  # clip at 1 +- eps
+    epochs: int = setting(4, 1, 100)  # passes over each batch
+    minibatch: int = setting(256, 1, 1 << 20)  # positions per gradient step
+
+
+@dataclass(frozen=True)
+class TRPOConfig:
+    max_kl: float = setting(0.01, 0, 10, open_low=True)  # mean KL(old || new) a step allows
+    cg_iterations: int = setting(10, 1, 200)  # conjugate-gradient steps for F^-1 g
+    damping: float = setting(0.1, 0, 10)  # F + damping * I: keeps CG well posed
+    backtracks: int = setting(10, 1, 50)  # line search halvings
+    value_steps: int = setting(5, 0, 1000)  # Adam steps on the value head after each step
+
+
+@dataclass(frozen=True)
+class PoolConfig:
+    """The opponents of two-player games: the learner's past selves (AlphaGo's RL stage)."""
+
+    size: int = setting(10, 0, 1000)  # past snapshots kept (0: pure self-play)
+    every: int = setting(10, 1)  # a snapshot joins the pool every N updates
+    # Share of the opponents' moves played uniformly at random: the learner meets positions
+    # that its own pool never plays into (and learns to punish weak moves).
+    random_moves: float = setting(0.1, 0, 1)
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    every: int = setting(25, 1)  # updates between evaluations (and saves)
+    random_games: int = setting(200, 0)  # raw policy against random (0: none)
+    perfect_games: int = setting(20, 0)  # raw policy against perfect play (tic-tac-toe)
+
+
+@dataclass(frozen=True)
+class A3CConfig:
+    actors: int = setting(2, 1, 64)  # actor processes, each with its own network copy
+    games_per_gradient: int = setting(32, 1, 65536)  # an actor's games behind one gradient
+
+
+@dataclass(frozen=True)
+class AlphaGoConfig:
+    """The 2016 recipe on top of reinforce: RL policy, then a value network on its games."""
+
+    rl_iterations: int = setting(300, 1)  # reinforce updates against the pool
+    value_games: int = setting(4000, 1)  # RL policy self-play games, one position from each
+    value_steps: int = setting(600, 1)  # Adam steps regressing the value head
+    value_batch: int = setting(256, 1)
+
+
+@dataclass(frozen=True)
+class PGConfig:
+    algo: str
+    game: str  # a board game, or "cartpole"
+    iterations: int = setting(400, 1)  # updates (the gradient steps' batches)
+    seed: int = setting(0, 0)
+    network: NetworkConfig = field(
+        default_factory=lambda: NetworkConfig(blocks=1, channels=32, value_hidden=32))
+    update: UpdateConfig = field(default_factory=UpdateConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    trpo: TRPOConfig = field(default_factory=TRPOConfig)
+    pool: PoolConfig = field(default_factory=PoolConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    a3c: A3CConfig = field(default_factory=A3CConfig)
+    alphago: AlphaGoConfig = field(default_factory=AlphaGoConfig)
+
+
+SECTIONS: dict[str, type] = {"network": NetworkConfig, "update": UpdateConfig,
+                             "ppo": PPOConfig, "trpo": TRPOConfig, "pool": PoolConfig,
+                             "evaluation": EvaluationConfig, "a3c": A3CConfig,
+                             "alphago": AlphaGoConfig}
+
+# Each algorithm's defaults for tic-tac-toe (README: "zeroplay pg", the tuning history).
+ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {
+    "reinforce": {"iterations": 600},
+    "a2c": {"iterations": 600},
+    "a3c": {"iterations": 600},
+    "ppo": {"iterations": 600},
+    "trpo": {"iterations": 600},
+    "alphago": {"iterations": 300},
+}
+
+
+def default_config(algo: str, game: str) -> PGConfig:
+    """The committed defaults for ``algo`` on ``game``."""
+    if algo not in ALGORITHMS:
+        raise PGConfigError(f"algo {algo!r}: expected one of {', '.join(ALGORITHMS)}")
+    return apply_settings(PGConfig(algo=algo, game=game), ALGORITHM_DEFAULTS[algo], "defaults")
+
+
+def typed(cls: type, data: dict, where: str) -> dict:
+    """``data``'s values checked against the types of ``cls``'s defaults (the check of
+    ``zeroplay selfplay``'s configuration files), as ``PGConfigError``."""
+    try:
+        return _typed(cls, data, where)
+    except ConfigError as error:
+        raise PGConfigError(str(error)) from None
+
+
+def apply_settings(base: PGConfig, data: dict, where: str) -> PGConfig:
+    """``base`` with the TOML-shaped ``data`` (top-level keys and sections) applied."""
+    data = dict(data)
+    changes: dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        section = data.pop(name, {})
+        if not isinstance(section, dict):
+            raise PGConfigError(f"[{name}] must be a table")
+        changes[name] = replace(getattr(base, name), **typed(cls, section, name))
+    for key in ("iterations", "seed"):
+        if key in data:
+            value = data.pop(key)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise PGConfigError(f"{key}: expected an integer, got {value!r}")
+            changes[key] = value
+    for key in ("algo", "game"):
+        if key in data and data.pop(key) != getattr(base, key):
+            raise PGConfigError(f"{where}: {key} cannot change (it is {getattr(base, key)!r})")
+    if data:
+        raise PGConfigError(f"{where}: unknown setting {next(iter(data))!r}")
+    return replace(base, **changes)
+
+
+def parse_assignment(text: str) -> dict:
+    """``--set`` text ``section.key=value`` (or ``key=value``) as TOML-shaped data."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise PGConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE, e.g. ppo.epsilon=0.1")
+    try:
+        parsed = tomllib.loads(f"x = {value.strip()}")["x"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()  # a bare word: a string
+    keys = name.strip().split(".")
+    if len(keys) > 2:
+        raise PGConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE")
+    return {keys[0]: {keys[1]: parsed}} if len(keys) == 2 else {keys[0]: parsed}
+
+
+def validate(config: PGConfig) -> PGConfig:
+    """Every setting within its range and every choice known; ``PGConfigError`` names the
+    first offence."""
+    try:
+        check_ranges(config, "")
+        for name in SECTIONS:
+            check_ranges(getattr(config, name), f"[{name}] ")
+    except SettingError as error:
+        raise PGConfigError(str(error)) from None
+    if config.algo not in ALGORITHMS:
+        raise PGConfigError(f"algo {config.algo!r}: expected one of {', '.join(ALGORITHMS)}")
+    if config.update.baseline not in BASELINES:
+        raise PGConfigError(f"[update] baseline = {config.update.baseline!r}: expected one of "
+                            f"{', '.join(BASELINES)}")
+    return config
+
+
+def to_toml(config: PGConfig) -> str:
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        return f'"{v}"' if isinstance(v, str) else repr(v)
+
+    lines = ["# zeroplay pg run configuration (see README: 'zeroplay pg')"]
+    lines += [f"{f.name} = {value(getattr(config, f.name))}" for f in fields(config)
+              if f.name not in SECTIONS]
+    for name in SECTIONS:
+        lines.append(f"\n[{name}]")
+        lines += [f"{key} = {value(v)}" for key, v in asdict(getattr(config, name)).items()]
+    return "\n".join(lines) + "\n"
+
+
+def from_toml(text: str, where: str = "configuration") -> PGConfig:
+    """A configuration from TOML (``algo`` and ``game`` required; the rest default)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise PGConfigError(f"{where}: not valid TOML: {error}") from None
+    algo, game = data.get("algo"), data.get("game")
+    if not isinstance(algo, str) or not isinstance(game, str):
+        raise PGConfigError(f"{where}: needs algo and game")
+    return validate(apply_settings(default_config(algo, game), data, where))
+
+
+def load_config_file(path: Path) -> dict:
+    """A TOML file's settings (TOML-shaped data), for a new run."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except OSError as error:
+        raise PGConfigError(f"{path}: {error.strerror}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise PGConfigError(f"{path}: not valid TOML: {error}") from None
