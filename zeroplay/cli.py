@@ -105,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
     _add_selfplay(commands)
+    _add_pg(commands)
     _add_eval(commands)
     _add_report(commands)
     return parser
@@ -207,6 +208,54 @@ def _add_selfplay(commands) -> None:
     selfplay.add_argument("--quiet", action="store_true", help="no progress bars or lines")
 
 
+PG_ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
+
+
+def _add_pg(commands) -> None:
+    pg = commands.add_parser(
+        "pg",
+        help="train by a policy-gradient method: REINFORCE, A2C, A3C, PPO, TRPO, AlphaGo",
+        description=(
+            "Train the two-headed network by a policy-gradient method. Board games: the "
+            "learner samples its moves against a pool of its past selves (rewards +1/0/-1 "
+            "at the end, illegal moves masked), one update per batch of games; DIR holds "
+            "config.toml, metrics.jsonl, the checkpoints (best.pt: the one to use, e.g. "
+            "'zeroplay eval DIR/best.pt --sims 0') and state.json; the same command resumes, "
+            "Ctrl-C stops at a consistent state. --env cartpole: REINFORCE on Gymnasium's "
+            "CartPole-v1 (pip install 'zeroplay[pg]'). Settings: config.toml's keys, e.g. "
+            "--set update.entropy_beta=0.02 --set ppo.epsilon=0.1 (README: 'zeroplay pg')."
+        ),
+    )
+    pg.add_argument("--algo", choices=PG_ALGORITHMS, required=True,
+                    help="reinforce (Monte Carlo returns), a2c (GAE advantages, synchronous "
+                    "actors), a3c (asynchronous actor processes), ppo (clipped surrogate), "
+                    "trpo (KL-constrained natural gradient), alphago (reinforce against "
+                    "the pool, then a value network on its games)")
+    where = pg.add_mutually_exclusive_group(required=True)
+    where.add_argument("--game", choices=GAME_NAMES, help="a board game: %(choices)s")
+    where.add_argument("--env", choices=("cartpole",),
+                       help="a single-agent environment: cartpole (reinforce only)")
+    pg.add_argument("--run", metavar="DIR", help="the run folder (needed with --game; with "
+                    "--env, where the metrics and the policy go)")
+    pg.add_argument("--iterations", type=_positive, default=None,
+                    help="stop when the run has this many updates (default: config)")
+    pg.add_argument("--minutes", type=_seconds, default=None, metavar="M",
+                    help="stop at the first save after M minutes of this session")
+    pg.add_argument("--baseline", choices=("none", "value"), default=None,
+                    help="reinforce: none (plain returns) or value (advantage G - V(s), "
+                    "the default)")
+    pg.add_argument("--seed", type=_non_negative, default=None, help="random seed of a new "
+                    "run (default 0)")
+    pg.add_argument("--config", metavar="FILE", help="a TOML file of settings for a new run")
+    pg.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="one setting for a new run, e.g. pool.size=20 (repeatable)")
+    pg.add_argument("--episodes", type=_positive, default=None,
+                    help="cartpole: episodes to train (default 500)")
+    pg.add_argument("--threads", type=_positive, default=1,
+                    help="torch threads (default 1; a3c's actors always use 1 each)")
+    pg.add_argument("--quiet", action="store_true", help="no progress bars or lines")
+
+
 def _positive(text: str) -> int:
     if not text.isdigit() or int(text) < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
@@ -263,6 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.bench import run
         elif args.command == "selfplay":
             from zeroplay.commands.selfplay import run
+        elif args.command == "pg":
+            from zeroplay.commands.pg import run
         elif args.command == "eval":
             from zeroplay.commands.eval import run
         elif args.command == "report":

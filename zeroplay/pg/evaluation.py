@@ -1,0 +1,97 @@
+"""How strong a policy-gradient network's raw policy is: matches against fixed opponents
+(random; perfect play where a solver exists) and, where labelled positions exist, its
+optimal-move rate (``zeroplay eval``'s measure), all with one network call per batch."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from games import Game
+from zeroplay.agents import Agent, Analysis, PerfectAgent, RandomAgent
+from zeroplay.arena import play_match
+from zeroplay.network import NetworkEvaluator, PolicyValueNet
+from zeroplay.pg.config import EvaluationConfig
+from zeroplay.pg.rollouts import encode_all, policy_and_value
+
+PERFECT_GAMES = ("tictactoe",)  # games whose perfect agent answers at once
+
+
+class RawPolicyAgent(Agent):
+    """The network's most probable legal move, no search; batched over concurrent games
+    (the same moves as ``PolicyAgent``, the ``--sims 0`` agent)."""
+
+    def __init__(self, game: Game, net: PolicyValueNet, name: str = "raw policy"):
+        super().__init__(game)
+        self.net = net.eval()
+        self.name = name
+
+    def act(self, slots: np.ndarray, states: np.ndarray) -> np.ndarray:
+        planes, legal = encode_all(self.game, list(states))
+        log_probs, _ = policy_and_value(self.net, planes, legal)
+        return np.argmax(log_probs, axis=1).astype(np.int64)
+
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
+        planes, legal = encode_all(self.game, [state])
+        log_probs, values = policy_and_value(self.net, planes, legal)
+        return Analysis(best=int(np.argmax(log_probs[0])), policy=np.exp(log_probs[0]),
+                        value=float(values[0]))
+
+
+def _match(game: Game, net: PolicyValueNet, opponent: Agent, games: int, seed: int) -> dict:
+    result = play_match(game, RawPolicyAgent(game, net), opponent, games,
+                        opening_plies=0, seed=seed)
+    return {"games": result.games, "wins": result.wins, "draws": result.draws,
+            "losses": result.losses, "score": result.score}
+
+
+class PolicyEvaluation:
+    """The fixed measurements of a run, with the labelled positions loaded once."""
+
+    def __init__(self, game: Game, config: EvaluationConfig, seed: int):
+        self.game = game
+        self.config = config
+        self.seed = seed
+        self._positions = None
+
+    def positions(self):
+        if self._positions is None:
+            from zeroplay.evaluation import load_positions
+
+            self._positions = load_positions(self.game) if self.game.name == "tictactoe" \
+                else None
+        return self._positions
+
+    @torch.no_grad()
+    def measure(self, net: PolicyValueNet) -> dict:
+        """``vs_random`` and ``vs_perfect`` (W-D-L of the raw policy, colours alternating)
+        and ``optimal_rate`` (share of the labelled positions where the raw policy keeps
+        the best outcome; tic-tac-toe's 4,520)."""
+        c = self.config
+        result: dict = {}
+        if c.random_games:
+            result["vs_random"] = _match(self.game, net, RandomAgent(self.game, self.seed),
+                                         c.random_games, self.seed)
+        if c.perfect_games and self.game.name in PERFECT_GAMES:
+            result["vs_perfect"] = _match(self.game, net, PerfectAgent(self.game, self.seed),
+                                          c.perfect_games, self.seed)
+        positions = self.positions()
+        if positions is not None:
+            from zeroplay.evaluation import raw_network_mistake_rate
+
+            truth = raw_network_mistake_rate(NetworkEvaluator(net, precision="float32"),
+                                             self.game, positions)
+            result["optimal_rate"] = 1.0 - truth["mistake_rate"]
+            result["positions"] = truth["positions"]
+        return result
+
+
+def strength_key(evaluation: dict) -> float:
+    """The number ``best.pt`` is chosen by: the optimal-move rate where there is one, else
+    the score against random."""
+    if "optimal_rate" in evaluation:
+        return float(evaluation["optimal_rate"])
+    return float(evaluation.get("vs_random", {}).get("score", 0.0))
