@@ -1,0 +1,69 @@
+"""REINFORCE on CartPole-v1, with and without the value baseline, over several seeds: the
+episode at which the pole is first balanced for 200 steps (the text's claim: 100-200
+episodes with a 64-unit network).
+
+    OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/pg_cartpole.py --seeds 5 --episodes 1000
+
+Needs Gymnasium (pip install 'zeroplay[pg]'). Prints one line per run and a summary per
+baseline; --json prints one JSON object instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from dataclasses import replace
+
+import torch
+
+from zeroplay.pg.cartpole import CartPoleConfig, train_cartpole
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=5, help="seeds per baseline (default 5)")
+    parser.add_argument("--episodes", type=int, default=1000,
+                        help="give up after this many episodes (default 1000)")
+    parser.add_argument("--learning-rate", type=float, default=CartPoleConfig.learning_rate)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    base = CartPoleConfig(episodes=args.episodes, stop_at_target=True,
+                          learning_rate=args.learning_rate)
+    results: dict[str, list] = {}
+    started = time.perf_counter()
+    for baseline in ("none", "value"):
+        runs = results.setdefault(baseline, [])
+        for seed in range(args.seeds):
+            result, _ = train_cartpole(replace(base, baseline=baseline, seed=seed))
+            runs.append({"seed": seed, "episodes_to_200": result.episodes_to_target,
+                         "seconds": round(result.seconds, 1)})
+            if not args.json:
+                reached = result.episodes_to_target
+                print(f"baseline {baseline:5}  seed {seed}  "
+                      + (f"first 200-step episode: {reached}" if reached
+                         else f"none in {args.episodes} episodes")
+                      + f"  ({result.seconds:.0f} s)", file=sys.stderr, flush=True)
+    summary = {}
+    for baseline, runs in results.items():
+        reached = [r["episodes_to_200"] for r in runs if r["episodes_to_200"] is not None]
+        summary[baseline] = {
+            "runs": runs, "reached": len(reached), "of": len(runs),
+            "median": statistics.median(reached) if reached else None,
+            "min": min(reached, default=None), "max": max(reached, default=None)}
+    if args.json:
+        print(json.dumps({"episodes_cap": args.episodes, "learning_rate": args.learning_rate,
+                          "summary": summary,
+                          "seconds": round(time.perf_counter() - started, 1)}))
+        return 0
+    for baseline, row in summary.items():
+        print(f"baseline {baseline}: reached 200 steps in {row['reached']}/{row['of']} seeds; "
+              f"episodes to 200: median {row['median']}, range {row['min']}-{row['max']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
