@@ -1,0 +1,132 @@
+"""Equal wall time: each policy-gradient method's raw policy against the AlphaZero loop's.
+
+Each method trains from scratch for the same wall time (a run folder per method; the run
+is stopped by SIGINT at the time limit, which leaves it at its last save), then the raw
+policy (``--sims 0``) of its ``best.pt`` is measured:
+
+* tic-tac-toe: the optimal-move rate over the 4,520 positions, and 200 games against random;
+* Connect Four: the arena score against ``mcts:200`` and ``mcts:1000`` (``--games`` games,
+  2-move random openings) and the mistake rate on the Pons sets (``--pons DIR``, read in
+  place, e.g. /work/shared/benchmarks/connect4-pons/labels).
+
+    OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/pg_compare.py --game tictactoe \\
+        --minutes 5 --out /tmp/compare-ttt-5
+
+Runs one method at a time (one core each); results go to OUT/results.json and a table on
+stdout. ``--methods`` picks a subset (default: reinforce a2c ppo trpo alphazero).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+PG_METHODS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
+METHODS = (*PG_METHODS, "alphazero")
+
+
+def train(method: str, game: str, minutes: float, folder: Path) -> float:
+    """Train ``method`` in ``folder`` for ``minutes`` of wall time; the seconds it ran."""
+    if method == "alphazero":
+        command = ["selfplay", "--game", game, "--run", str(folder), "--iterations", "100000",
+                   "--quiet"]
+    else:
+        command = ["pg", "--algo", method, "--game", game, "--run", str(folder),
+                   "--iterations", "1000000", "--quiet"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "NUMBA_NUM_THREADS": "1"}
+    started = time.perf_counter()
+    process = subprocess.Popen([sys.executable, "-m", "zeroplay", *command], env=env)
+    try:
+        process.wait(timeout=60.0 * minutes)
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGINT)  # the run stops at a consistent state
+        process.wait()
+    return time.perf_counter() - started
+
+
+def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
+    from games import get_game
+    from zeroplay.agents import RandomAgent, make_agent
+    from zeroplay.arena import play_match
+    from zeroplay.evaluation import evaluate_agent, load_positions
+
+    game = get_game(game_name)
+    raw = make_agent(str(checkpoint), game, seed=0, simulations=0)
+    result: dict = {}
+    if game.name == "tictactoe":
+        evaluation = evaluate_agent(raw, load_positions(game))
+        result["optimal_rate"] = 1.0 - evaluation.overall.mistake_rate
+        match = play_match(game, raw, RandomAgent(game, 1), 200, seed=0)
+        result["vs_random"] = match.as_dict()
+        return result
+    for simulations in (200, 1000):
+        opponent = make_agent(f"mcts:{simulations}", game, seed=1)
+        match = play_match(game, raw, opponent, args.games, opening_plies=2, seed=0)
+        result[f"vs_mcts{simulations}"] = match.as_dict()
+    if args.pons:
+        evaluation = evaluate_agent(raw, load_positions(game, [args.pons]))
+        result["pons_mistake_rate"] = evaluation.overall.mistake_rate
+        result["pons_positions"] = evaluation.overall.positions
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--game", choices=("tictactoe", "connect4"), required=True)
+    parser.add_argument("--minutes", type=float, required=True, help="wall time per method")
+    parser.add_argument("--methods", nargs="+", choices=METHODS,
+                        default=["reinforce", "a2c", "ppo", "trpo", "alphazero"])
+    parser.add_argument("--out", type=Path, required=True, help="a folder for the runs")
+    parser.add_argument("--games", type=int, default=40,
+                        help="Connect Four arena games per opponent (default 40)")
+    parser.add_argument("--pons", type=Path, default=None,
+                        help="Connect Four: a folder of Pons label files (read in place)")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results_path = args.out / "results.json"
+    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    for method in args.methods:
+        folder = args.out / method
+        if method in results:
+            continue  # measured already (the script resumes where it stopped)
+        if folder.exists():
+            print(f"{folder} exists without a result: remove it to measure {method} again",
+                  file=sys.stderr)
+            return 2
+        print(f"training {method} for {args.minutes:g} minutes ...", file=sys.stderr,
+              flush=True)
+        seconds = train(method, args.game, args.minutes, folder)
+        best = folder / "best.pt"
+        if not best.exists():
+            results[method] = {"seconds": seconds, "error": "no best.pt"}
+        else:
+            results[method] = {"seconds": round(seconds, 1),
+                               **measure(args.game, best, args)}
+        results_path.write_text(json.dumps(results, indent=1) + "\n")
+    print(f"{args.game}, {args.minutes:g} minutes of training each, raw policy (--sims 0):")
+    for method, row in results.items():
+        cells = [f"{method:10}"]
+        if "optimal_rate" in row:
+            vs = row["vs_random"]
+            cells.append(f"optimal {row['optimal_rate']:.1%}  vs random "
+                         f"{vs['wins']}-{vs['draws']}-{vs['losses']}")
+        for key in ("vs_mcts200", "vs_mcts1000"):
+            if key in row:
+                cells.append(f"{key[3:]} score {row[key]['score']:.2f}")
+        if "pons_mistake_rate" in row:
+            cells.append(f"Pons mistakes {row['pons_mistake_rate']:.1%}")
+        if "error" in row:
+            cells.append(row["error"])
+        print("  ".join(cells))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
