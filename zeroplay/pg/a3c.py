@@ -115,8 +115,9 @@ class A3CActors:
         self.stop_event.set()
         deadline = time.perf_counter() + 10.0
         while any(p.is_alive() for p in self.processes) and time.perf_counter() < deadline:
-            # actors blocked on a full queue need it drained to see the stop
-            with contextlib.suppress(queue_module.Empty):
+            # Actors blocked on a full queue need it drained to see the stop; a gradient
+            # whose actor has exited cannot be read (its shared memory is gone): dropped.
+            with contextlib.suppress(queue_module.Empty, OSError, EOFError):
                 self.gradients.get(timeout=0.1)
         for process in self.processes:
             if process.is_alive():

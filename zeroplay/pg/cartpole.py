@@ -156,7 +156,8 @@ def run_cartpole_command(args: argparse.Namespace, settings: dict) -> int:
     if args.algo != "reinforce":
         raise UserError(f"--env cartpole runs --algo reinforce, not {args.algo}")
     if "update" in settings:  # --baseline arrives as [update] baseline
-        settings = {**settings, **settings.pop("update")}
+        update = settings.pop("update")
+        settings = {**settings, **update}
     if args.episodes:
         settings["episodes"] = args.episodes
     config = cartpole_config(settings)
