@@ -31,14 +31,18 @@ PG_METHODS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
 METHODS = (*PG_METHODS, "alphazero")
 
 
-def train(method: str, game: str, minutes: float, folder: Path) -> float:
-    """Train ``method`` in ``folder`` for ``minutes`` of wall time; the seconds it ran."""
+def train(method: str, game: str, minutes: float, folder: Path,
+          iterations: int | None) -> float:
+    """Train ``method`` in ``folder`` for ``minutes`` of wall time (or until it has
+    ``iterations``; None: the method's default, which a policy-gradient method may reach
+    sooner; the AlphaZero loop goes on until the time is up); the seconds it ran."""
     if method == "alphazero":
-        command = ["selfplay", "--game", game, "--run", str(folder), "--iterations", "100000",
-                   "--quiet"]
+        command = ["selfplay", "--game", game, "--run", str(folder), "--iterations",
+                   str(iterations or 100000), "--quiet"]
     else:
-        command = ["pg", "--algo", method, "--game", game, "--run", str(folder),
-                   "--iterations", "1000000", "--quiet"]
+        command = ["pg", "--algo", method, "--game", game, "--run", str(folder), "--quiet"]
+        if iterations:
+            command += ["--iterations", str(iterations)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "NUMBA_NUM_THREADS": "1"}
     started = time.perf_counter()
@@ -84,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--methods", nargs="+", choices=METHODS,
                         default=["reinforce", "a2c", "ppo", "trpo", "alphazero"])
     parser.add_argument("--out", type=Path, required=True, help="a folder for the runs")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="iterations of every run (default: each method's own; a "
+                        "policy-gradient run may then end before the time is up)")
     parser.add_argument("--games", type=int, default=40,
                         help="Connect Four arena games per opponent (default 40)")
     parser.add_argument("--pons", type=Path, default=None,
@@ -102,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(f"training {method} for {args.minutes:g} minutes ...", file=sys.stderr,
               flush=True)
-        seconds = train(method, args.game, args.minutes, folder)
+        seconds = train(method, args.game, args.minutes, folder, args.iterations)
         best = folder / "best.pt"
         if not best.exists():
             results[method] = {"seconds": seconds, "error": "no best.pt"}

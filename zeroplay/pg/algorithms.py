@@ -75,6 +75,14 @@ def advantages_and_targets(batch: Trajectories, config: PGConfig
     return losses.gae(batch.rewards, batch.values, batch.dones, u.gamma, u.gae_lambda)
 
 
+def normalized(advantages: np.ndarray, config: PGConfig) -> np.ndarray:
+    """Advantages scaled to unit standard deviation over the batch, and centred, except
+    for REINFORCE without a baseline (centring would be a baseline: the batch mean)."""
+    plain = config.algo in ("reinforce", "alphago") and config.update.baseline == "none"
+    centre = 0.0 if plain else float(np.mean(advantages))
+    return ((advantages - centre) / (np.std(advantages) + 1e-8)).astype(np.float32)
+
+
 class BatchTensors:
     """A batch's arrays as tensors, with forward passes over all or some of its rows."""
 
@@ -130,8 +138,6 @@ def update_actor_critic(net, optimizer, data: BatchTensors, config: PGConfig) ->
 def update_ppo(net, optimizer, data: BatchTensors, config: PGConfig,
                rng: np.random.Generator) -> dict:
     u, p = config.update, config.ppo
-    advantages = data.advantages
-    data.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
     totals = np.zeros(4)
     count = 0
     size = len(data.actions)
@@ -149,7 +155,6 @@ def update_ppo(net, optimizer, data: BatchTensors, config: PGConfig,
                            u.max_grad_norm)
             totals += [policy_loss.item(), v_loss.item(), h.item(), clipped.item()]
             count += 1
-    data.advantages = advantages
     mean = totals / max(1, count)
     return {"policy_loss": mean[0], "value_loss": mean[1], "entropy": mean[2],
             "clip_fraction": mean[3]}
@@ -157,7 +162,7 @@ def update_ppo(net, optimizer, data: BatchTensors, config: PGConfig,
 
 def update_trpo(net, optimizer, data: BatchTensors, config: PGConfig) -> dict:
     u, t = config.update, config.trpo
-    advantages = (data.advantages - data.advantages.mean()) / (data.advantages.std() + 1e-8)
+    advantages = data.advantages
     parameters = policy_parameters(net)
     before: dict = {}
 
@@ -190,6 +195,8 @@ def update(net: PolicyValueNet, optimizer: torch.optim.Optimizer, batch: Traject
     KL between the policy before and after it on the batch's positions and the mean
     return (the learner's mean result) of the batch."""
     advantages, targets = advantages_and_targets(batch, config)
+    if config.update.normalize_advantages:
+        advantages = normalized(advantages, config)
     data = BatchTensors(batch, advantages, targets)
     net.eval()
     if config.algo == "ppo":

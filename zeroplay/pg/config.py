@@ -29,9 +29,14 @@ class UpdateConfig:
     learning_rate: float = setting(3e-3, 0, 10, open_low=True)
     entropy_beta: float = setting(0.03, 0, 10)  # weight of the entropy bonus beta * H(pi)
     value_coef: float = setting(0.5, 0, 100)  # weight of the value loss (the critic)
-    gamma: float = setting(1.0, 0, 1)  # discount; 1 for board games (one reward, at the end)
+    # Discount. Below 1 a sooner win is worth more than a later one (and a later loss less
+    # bad than a sooner one): the signal that teaches taking wins and blocking them.
+    gamma: float = setting(0.9, 0, 1)
     gae_lambda: float = setting(0.9, 0, 1)  # a2c / a3c / ppo / trpo advantages: GAE(lambda)
     baseline: str = "value"  # reinforce: "none" (plain returns) or "value" (G_t - V(s_t))
+    # Advantages scaled to unit standard deviation per batch (and centred where there is a
+    # baseline): the step size stops depending on the scale of the returns.
+    normalize_advantages: bool = True
     max_grad_norm: float = setting(1.0, 0, open_low=True)
     weight_decay: float = setting(1e-4, 0, 1, open_high=True)
     # Every player sees each position through a random board symmetry (and moves through
@@ -116,12 +121,13 @@ SECTIONS: dict[str, type] = {"network": NetworkConfig, "update": UpdateConfig,
 
 # Each algorithm's defaults for tic-tac-toe (README: "zeroplay pg", the tuning history).
 ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {
-    "reinforce": {"iterations": 600},
-    "a2c": {"iterations": 600},
-    "a3c": {"iterations": 600},
+    "reinforce": {"iterations": 9000, "update": {"games_per_update": 32},
+                  "evaluation": {"every": 100}},
+    "a2c": {"iterations": 5000, "update": {"learning_rate": 1e-2}, "evaluation": {"every": 50}},
+    "a3c": {"iterations": 5000, "update": {"learning_rate": 1e-2}, "evaluation": {"every": 50}},
     "ppo": {"iterations": 600},
-    "trpo": {"iterations": 600},
-    "alphago": {"iterations": 300},
+    "trpo": {"iterations": 400},
+    "alphago": {"update": {"games_per_update": 32}},
 }
 
 

@@ -67,6 +67,7 @@ class PGRun:
         self._session_start = time.perf_counter()
         self._seconds_at_start = 0.0
         self.saved_iteration = 0  # what state.json holds: where a resumed run starts
+        self._goal = config.iterations  # the iteration run() goes to: evaluated and saved
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
@@ -168,7 +169,7 @@ class PGRun:
                   "seconds": time.perf_counter() - started}
         if cfg.algo != "a3c" and iteration % cfg.pool.every == 0:
             self._add_to_pool(iteration)
-        if iteration % cfg.evaluation.every == 0 or iteration == self.target:
+        if iteration % cfg.evaluation.every == 0 or iteration == self._goal:
             record["evaluation"] = self.evaluation.measure(self.net)
         record["elapsed"] = self._elapsed()
         self.metrics.append(record)
@@ -225,6 +226,7 @@ class PGRun:
         target = iterations or self.target
         if self.config.algo == "alphago":  # its stages fix its length
             target = min(target, self.target)
+        self._goal = target
         first = self.iteration
         deadline = None if minutes is None else time.perf_counter() + 60.0 * minutes
         self._session_start = time.perf_counter()
