@@ -1,7 +1,7 @@
 """Equal wall time: each policy-gradient method's raw policy against the AlphaZero loop's.
 
 Each method trains from scratch for the same wall time (a run folder per method; the run
-is stopped by SIGINT at the time limit, which leaves it at its last save), then the raw
+is stopped by SIGTERM at the time limit, which leaves it at its last save), then the raw
 policy (``--sims 0``) of its ``best.pt`` is measured:
 
 * tic-tac-toe: the optimal-move rate over the 4,520 positions, and 200 games against random;
@@ -50,7 +50,9 @@ def train(method: str, game: str, minutes: float, folder: Path,
     try:
         process.wait(timeout=60.0 * minutes)
     except subprocess.TimeoutExpired:
-        process.send_signal(signal.SIGINT)  # the run stops at a consistent state
+        # SIGTERM, not SIGINT: a job started in the background of a shell ignores SIGINT
+        # (and Python keeps it ignored). Both commands stop on SIGTERM as on Ctrl-C.
+        process.send_signal(signal.SIGTERM)
         process.wait()
     return time.perf_counter() - started
 

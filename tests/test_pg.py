@@ -329,13 +329,13 @@ def test_the_alphago_recipe_gives_a_searchable_checkpoint(tmp_path):
     from zeroplay.pg.run import PGRun
 
     settings = {**SMALL_SETTINGS,
-                "alphago": {"rl_iterations": 2, "value_games": 200, "value_steps": 30}}
+                "alphago": {"rl_iterations": 2, "value_games": 1000, "value_steps": 150}}
     run = PGRun.open(tmp_path, "alphago", "tictactoe", settings, quiet=True)
     run.run()
     records = _metrics(tmp_path)
     assert [r["iteration"] for r in records] == [1, 2, 3]
     value_stage = records[-1]
-    assert value_stage["stage"] == "value" and value_stage["value_positions"] == 200
+    assert value_stage["stage"] == "value" and value_stage["value_positions"] == 1000
     assert value_stage["held_out_value_loss"] < value_stage["held_out_value_loss_before"]
     searcher = make_agent(str(tmp_path / "best.pt"), TICTACTOE, seed=0, simulations=16,
                           rollout_weight=0.5)

@@ -91,7 +91,10 @@ class PolicyEvaluation:
 
 def strength_key(evaluation: dict) -> float:
     """The number ``best.pt`` is chosen by: the optimal-move rate where there is one, else
-    the score against random."""
+    the score against random; less the share of the games lost to random (a policy that
+    loses to random is worse than its optimal-move rate says)."""
+    match = evaluation.get("vs_random", {})
+    lost = match.get("losses", 0) / max(1, match.get("games", 0))
     if "optimal_rate" in evaluation:
-        return float(evaluation["optimal_rate"])
-    return float(evaluation.get("vs_random", {}).get("score", 0.0))
+        return float(evaluation["optimal_rate"]) - lost
+    return float(match.get("score", 0.0)) - lost

@@ -6,7 +6,8 @@ Files in the run folder:
 
 * ``config.toml``: the run configuration (``zeroplay.pg.config.PGConfig``)
 * ``latest.pt``: the learner at the last save; ``best.pt``: the best evaluated network so
-  far (tic-tac-toe: by optimal-move rate; else by score against random), the one to use
+  far (tic-tac-toe: by optimal-move rate; else by score against random; less the share of
+  games lost to random), the one to use
 * ``gen_NNNN.pt``: the snapshots that joined the opponent pool (``gen_0000``: the start)
 * ``optimizer.pt``: the optimiser state, so a resumed run trains on seamlessly
 * ``metrics.jsonl``: one JSON object per update (iteration)
