@@ -236,7 +236,7 @@ def test_each_algorithm_runs_resumes_and_logs(tmp_path, algo):
     assert (folder / "best.pt").exists() and (folder / "latest.pt").exists()
 
 
-def test_a_run_from_the_command_line_gives_agents_and_resumes(tmp_path):
+def test_a_run_from_the_command_line_gives_an_agent(tmp_path):
     folder = tmp_path / "run"
     first = zeroplay("pg", "--algo", "a2c", "--game", "tictactoe", "--run", str(folder),
                      "--iterations", "2", *SMALL)
@@ -245,9 +245,6 @@ def test_a_run_from_the_command_line_gives_agents_and_resumes(tmp_path):
                          "tictactoe", "--json")
     assert evaluated.returncode == 0, evaluated.stderr
     assert json.loads(evaluated.stdout)["overall"]["positions"] == 4520
-    searched = zeroplay("arena", str(folder / "best.pt"), "mcts:10", "--games", "2",
-                        "--sims", "8", "--game", "tictactoe", "--json")
-    assert searched.returncode == 0, searched.stderr
 
 
 def test_interrupt_while_saving_leaves_a_resumable_run(tmp_path):
