@@ -239,7 +239,7 @@ def _add_pg(commands) -> None:
                     "--env, where the metrics and the policy go)")
     pg.add_argument("--iterations", type=_positive, default=None,
                     help="stop when the run has this many updates (default: config)")
-    pg.add_argument("--minutes", type=_seconds, default=None, metavar="M",
+    pg.add_argument("--minutes", type=_minutes, default=None, metavar="M",
                     help="stop at the first save after M minutes of this session")
     pg.add_argument("--baseline", choices=("none", "value"), default=None,
                     help="reinforce: none (plain returns) or value (advantage G - V(s), "
@@ -268,14 +268,21 @@ def _non_negative(text: str) -> int:
     return int(text)
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
-    return value
+def _positive_amount(unit: str):
+    """An argparse type: a finite number of ``unit`` above 0."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = -1.0
+        if not 0 < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"expected a number of {unit} > 0, got {text!r}")
+        return value
+    return parse
+
+
+_seconds = _positive_amount("seconds")
+_minutes = _positive_amount("minutes")
 
 
 def _add_sims(parser: argparse.ArgumentParser) -> None:
