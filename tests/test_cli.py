@@ -209,3 +209,19 @@ def test_arena_json_counts_add_up():
     else:  # a perfect score: a lower bound alone, no estimate or upper bound
         assert record["elo"] is None and record["elo_high"] is None
     assert record["elo_low"] > 0  # 18+ wins in 20: clearly stronger
+
+
+def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
+    from games import TICTACTOE
+    from zeroplay.agents import AgentSpecError, PolicyAgent, RandomAgent, make_agent
+
+    result = zeroplay("arena", "checkpoints/tictactoe.pt", "random", "--game", "tictactoe",
+                      "--sims", "0", "--games", "4", "--json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["games"] == 4
+    assert isinstance(make_agent("random", TICTACTOE, simulations=0), RandomAgent)
+    assert isinstance(make_agent("checkpoints/tictactoe.pt", TICTACTOE, simulations=0),
+                      PolicyAgent)
+    assert make_agent("mcts:30", TICTACTOE, simulations=0).config.simulations == 30
+    with pytest.raises(AgentSpecError, match="bare mcts"):
+        make_agent("mcts", TICTACTOE, simulations=0)

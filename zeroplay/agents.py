@@ -321,8 +321,6 @@ def make_agent(
         raise AgentSpecError(f"--search {search}: expected one of {', '.join(SEARCH_MODES)}")
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
         return network_agent(spec, game, seed, simulations, rollout_weight, search)
-    if simulations == 0:
-        raise AgentSpecError("--sims 0 (the raw network) needs a checkpoint agent")
     if spec == "random":
         return RandomAgent(game, seed)
     if spec == "perfect":
@@ -335,6 +333,9 @@ def make_agent(
         return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback)
     if spec.startswith("mcts"):
         count = spec[4:].lstrip(":")
+        if not count and simulations == 0:
+            raise AgentSpecError("--sims 0 (the raw network) needs a checkpoint agent, not "
+                                 "a bare mcts")
         if count and (not count.isdigit() or int(count) < 1):
             raise AgentSpecError(f"bad agent {spec!r}: expected mcts:N with N >= 1")
         # An explicit mcts:N keeps its N (so `arena PATH mcts:1000 --sims 800` changes only
