@@ -303,7 +303,7 @@ def uninterrupted(tmp_path_factory) -> dict:
     run.run(2)
     after_two = folder_contents(folder)
     run.run(3)
-    return {2: after_two, 3: folder_contents(folder)}
+    return {2: after_two, 3: folder_contents(folder), "threads": torch.get_num_threads()}
 
 
 @pytest.mark.parametrize("point", WRITE_POINTS)
@@ -340,12 +340,14 @@ def test_kill_9_mid_save_then_resume_matches_an_uninterrupted_run(tmp_path, unin
     command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
                "--run", str(folder), "--config", str(config), "--quiet",
                "--precision", "float32", "--device", "cpu"]
+    # The same thread count as the in-process runs: float sums depend on it.
+    env = {**os.environ, "OMP_NUM_THREADS": str(uninterrupted["threads"])}
     killed = subprocess.run(command, capture_output=True, text=True, timeout=300,
-                            env={**os.environ, run_module.CRASH_AT_ENV: "saving:metrics:2"})
+                            env={**env, run_module.CRASH_AT_ENV: "saving:metrics:2"})
     assert killed.returncode == 137
     assert (folder / "samples" / "0002.npz").exists()  # written, never committed
     assert json.loads((folder / "state.json").read_text())["iteration"] == 1
-    resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env)
     assert resumed.returncode == 0, resumed.stderr
     assert_same(folder_contents(folder), uninterrupted[3])
 
