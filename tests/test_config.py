@@ -134,3 +134,14 @@ def test_huge_simulation_counts_are_one_line_errors(args):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
     assert "at most" in result.stderr
+
+
+def test_no_gating_games_needs_always_promote():
+    from zeroplay.runconfig import ConfigError, from_toml
+
+    with pytest.raises(ConfigError, match="always_promote"):
+        from_toml("[gating]\ngames = 0\nalways_promote = false\n", "connect4")
+    assert from_toml("[gating]\ngames = 0\nalways_promote = true\n", "connect4").gating.games == 0
+    with pytest.raises(ConfigError, match="cheap_simulations"):
+        from_toml("[selfplay]\nfull_search_fraction = 0.25\ncheap_simulations = 500\n",
+                  "connect4")
