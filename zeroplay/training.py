@@ -44,6 +44,16 @@ class TrainStats:
     value_loss_by_stage: dict[str, float]  # opening / middle / end: thirds of the longest game
 
 
+def losses(logits: torch.Tensor, value: torch.Tensor, legal: torch.Tensor,
+           target_policy: torch.Tensor, target_value: torch.Tensor):
+    """The masked log-policy, the policy cross-entropy and the value mean-squared error (in
+    float32, whatever the forward pass ran in)."""
+    log_p = masked_log_softmax(logits.float(), legal)
+    policy_loss = -(target_policy * log_p).sum(dim=1).mean()
+    value_loss = torch.mean((value.float() - target_value) ** 2)
+    return log_p, policy_loss, value_loss
+
+
 def held_out_losses(net: PolicyValueNet, samples: Samples, cfg: TrainingConfig,
                     dtype: torch.dtype = torch.float32) -> dict[str, float]:
     """The policy and value losses on samples never trained on (the held-out games), with
@@ -53,11 +63,10 @@ def held_out_losses(net: PolicyValueNet, samples: Samples, cfg: TrainingConfig,
     with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16,
                                          enabled=dtype == torch.bfloat16):
         logits, value = net(torch.from_numpy(samples.planes).to(device))
-    log_p = masked_log_softmax(logits.float(), torch.from_numpy(samples.legal).to(device))
-    policy = torch.from_numpy(samples.policy).to(device)
-    policy_loss = -(policy * log_p).sum(dim=1).mean()
-    target = torch.from_numpy(value_target(samples, cfg)).to(device)
-    value_loss = torch.mean((value.float() - target) ** 2)
+    _, policy_loss, value_loss = losses(
+        logits, value, torch.from_numpy(samples.legal).to(device),
+        torch.from_numpy(samples.policy).to(device),
+        torch.from_numpy(value_target(samples, cfg)).to(device))
     return {"policy_loss": float(policy_loss), "value_loss": float(value_loss)}
 
 
@@ -120,10 +129,8 @@ def train(
         target_value = torch.from_numpy(value_target(batch, cfg)).to(device)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low_precision):
             logits, value = net(x)
-        logits, value = logits.float(), value.float()
-        log_p = masked_log_softmax(logits, mask)
-        policy_loss = -(target_policy * log_p).sum(dim=1).mean()
-        value_loss = torch.mean((value - target_value) ** 2)
+        log_p, policy_loss, value_loss = losses(logits, value, mask, target_policy,
+                                                target_value)
         loss = policy_loss + value_loss
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -133,7 +140,7 @@ def train(
             entropy = -(p * log_p.clamp_min(-30)).sum(dim=1).mean()
             target_log = torch.log(target_policy.clamp_min(1e-12))
             target_entropy = -(target_policy * target_log).sum(dim=1).mean()
-            errors = ((value - target_value) ** 2).cpu().numpy()
+            errors = ((value.float() - target_value) ** 2).cpu().numpy()
         stages = np.searchsorted(stage_edges, buffer.ply[rows], side="right")
         np.add.at(stage_error, stages, errors)
         np.add.at(stage_count, stages, 1)
