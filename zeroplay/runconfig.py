@@ -175,12 +175,13 @@ def _typed(cls, data: dict, where: str):
     return out
 
 
-def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
-    """``base`` with the settings in ``data`` (TOML-shaped: top-level keys and sections),
-    each checked for its name and type."""
+def apply_sections(base, data: dict, sections: dict, where: str) -> tuple[dict, dict]:
+    """The changes to ``base`` (a frozen dataclass with ``sections`` and integer
+    ``iterations`` and ``seed``) that TOML-shaped ``data`` asks for, each name and type
+    checked (``ConfigError``), and what of ``data`` is left for the caller to check."""
     data = dict(data)
     changes: dict = {}
-    for name, cls in SECTIONS.items():
+    for name, cls in sections.items():
         section = data.pop(name, {})
         if not isinstance(section, dict):
             raise ConfigError(f"[{name}] must be a table")
@@ -189,8 +190,15 @@ def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
         if key in data:
             v = data.pop(key)
             if not isinstance(v, int) or isinstance(v, bool):
-                raise ConfigError(f"{key}: expected an integer")
+                raise ConfigError(f"{key}: expected an integer, got {v!r}")
             changes[key] = v
+    return changes, data
+
+
+def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
+    """``base`` with the settings in ``data`` (TOML-shaped: top-level keys and sections),
+    each checked for its name and type."""
+    changes, data = apply_sections(base, data, SECTIONS, where)
     data.pop("game", None)
     if data:
         raise ConfigError(f"{where}: unknown setting {next(iter(data))!r}")

@@ -11,7 +11,7 @@ from typing import Any
 from zeroplay.config import SettingError, check_ranges, setting
 from zeroplay.errors import UserError
 from zeroplay.network import NetworkConfig
-from zeroplay.runconfig import ConfigError, _typed
+from zeroplay.runconfig import ConfigError, _typed, apply_sections
 
 ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
 BASELINES = ("none", "value")
@@ -149,19 +149,10 @@ def typed(cls: type, data: dict, where: str) -> dict:
 
 def apply_settings(base: PGConfig, data: dict, where: str) -> PGConfig:
     """``base`` with the TOML-shaped ``data`` (top-level keys and sections) applied."""
-    data = dict(data)
-    changes: dict[str, Any] = {}
-    for name, cls in SECTIONS.items():
-        section = data.pop(name, {})
-        if not isinstance(section, dict):
-            raise PGConfigError(f"[{name}] must be a table")
-        changes[name] = replace(getattr(base, name), **typed(cls, section, name))
-    for key in ("iterations", "seed"):
-        if key in data:
-            value = data.pop(key)
-            if not isinstance(value, int) or isinstance(value, bool):
-                raise PGConfigError(f"{key}: expected an integer, got {value!r}")
-            changes[key] = value
+    try:
+        changes, data = apply_sections(base, data, SECTIONS, where)
+    except ConfigError as error:
+        raise PGConfigError(str(error)) from None
     for key in ("algo", "game"):
         if key in data and data.pop(key) != getattr(base, key):
             raise PGConfigError(f"{where}: {key} cannot change (it is {getattr(base, key)!r})")
