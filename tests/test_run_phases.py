@@ -359,6 +359,7 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
     def mass_on_worse_moves(proven_targets: bool) -> tuple[float, int]:
         cfg = SelfPlayConfig(games_per_iteration=32, simulations=48, temperature_moves=9,
                              proven_targets=proven_targets)
+        torch.manual_seed(5)  # the same network whatever ran before
         net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
         samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=5)
         mass, proven = 0.0, 0

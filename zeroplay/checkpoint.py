@@ -3,6 +3,7 @@ from the file (``torch.load(weights_only=True)`` accepts tensors and plain data 
 
 from __future__ import annotations
 
+import io
 import os
 import pickle
 import warnings
@@ -48,16 +49,20 @@ def save_checkpoint(path: Path, net: PolicyValueNet, generation: int, step: int,
     atomic_write_bytes(Path(path), lambda handle: torch.save(payload, handle))
 
 
-def load_checkpoint(path: str | Path, game: Game | None = None,
+def load_checkpoint(path: str | Path | bytes, game: Game | None = None,
                     device: torch.device | str = "cpu") -> tuple[PolicyValueNet, dict]:
-    """The network and metadata in ``path``; ``CheckpointError`` for anything else."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path}: no such checkpoint file")
+    """The network and metadata in ``path`` (or a checkpoint file's bytes, as Ray's actors
+    receive it); ``CheckpointError`` for anything else."""
+    if isinstance(path, bytes):
+        source, path = io.BytesIO(path), "<checkpoint bytes>"
+    else:
+        path = source = Path(path)
+        if not path.is_file():
+            raise CheckpointError(f"{path}: no such checkpoint file")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # torch warns about old pickle protocols
-            payload = torch.load(path, map_location="cpu", weights_only=True)
+            payload = torch.load(source, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as error:
         # weights_only refuses anything but tensors and plain data, before building it.
         detail = "holds objects other than tensors and plain data, refused"

@@ -208,6 +208,30 @@ def _add_selfplay(commands) -> None:
                           "a CPU with AMX or a CUDA GPU with bfloat16, where it is several "
                           "times faster, and float32 elsewhere")
     selfplay.add_argument("--quiet", action="store_true", help="no progress bars or lines")
+    actors = selfplay.add_argument_group(
+        "self-play actors",
+        "By default this process alternates self-play and training. With --workers or "
+        "--ray, actors (each with its own copy of the best network) play while the learner "
+        "trains; an actor that dies is replaced and its unfinished games dropped.")
+    actors.add_argument("--workers", type=_positive, default=0, metavar="N",
+                        help="N local actor processes (with --ray: N Ray actors; default "
+                        "there: one per CPU of the cluster, less one for the learner)")
+    actors.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="actors as Ray actors: alone, on a Ray of their own on this "
+                        "machine; with ADDRESS (host:port, or 'auto' for the one 'ray start "
+                        "--head' started here), on that cluster (pip install -e '.[ray]')")
+    actors.add_argument("--actor-device", default="cpu", metavar="DEVICE",
+                        help="the actors' torch device: cpu (default), cuda, cuda:N")
+    actors.add_argument("--actor-games", type=_positive, default=None, metavar="N",
+                        help="games an actor plays at once (its batch; default: the "
+                        "iteration's games shared out; a GPU wants far more)")
+    actors.add_argument("--actor-threads", type=_positive, default=1, metavar="N",
+                        help="torch threads in each actor (default 1)")
+    actors.add_argument("--actor-cpus", type=float, default=1.0, metavar="N",
+                        help="Ray: CPUs reserved for each actor (default 1)")
+    actors.add_argument("--actor-gpus", type=float, default=0.0, metavar="N",
+                        help="Ray: GPUs reserved for each actor (default 0; e.g. 0.25 "
+                        "shares one GPU among four)")
 
 
 PG_ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")

@@ -32,6 +32,7 @@ import torch
 from tqdm import tqdm
 
 from games import Game, get_game
+from zeroplay.actors import ActorSettings, actor_summary, make_actors, merge_deliveries
 from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import MatchResult, play_match
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
@@ -41,7 +42,6 @@ from zeroplay.evaluation import load_positions, raw_network_mistake_rate
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.replay import ReplayBuffer
 from zeroplay.runconfig import GatingConfig, RunConfig, TrainingConfig, from_toml, to_toml, validate
-from zeroplay.selfplay import play_games
 from zeroplay.training import held_out_losses, make_optimizer, train
 
 
@@ -136,7 +136,7 @@ class Run:
         return {"search": sp.search, "max_considered_actions": sp.max_considered_actions}
 
     def __init__(self, folder: Path, config: RunConfig, device: torch.device, quiet: bool,
-                 precision: str = "auto"):
+                 precision: str = "auto", actors: ActorSettings | None = None):
         self.folder = Path(folder)
         self.config = config
         self.game = get_game(config.game)
@@ -153,20 +153,26 @@ class Run:
         # Built now so that a bad opponent spec fails before any training.
         opponent = config.evaluation.opponent
         self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
+        self.actor_settings = actors or ActorSettings()
+        self._actors = None  # started with the first iteration (zeroplay.actors)
+        self._published: int | None = None  # the generation the actors play with
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
-             quiet: bool = False, init: Path | None = None, precision: str = "auto") -> Run:
+             quiet: bool = False, init: Path | None = None, precision: str = "auto",
+             actors: ActorSettings | None = None) -> Run:
         """Resume the run in ``folder``, or start one there (from the weights of the
-        checkpoint ``init`` when given, whose architecture then replaces the configured)."""
+        checkpoint ``init`` when given, whose architecture then replaces the configured).
+        ``actors`` says where self-play runs (default: in this process); ``close`` stops
+        them."""
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise RunError(f"{folder} is a file, not a run folder")
         config_path = folder / "config.toml"
         if config_path.exists():
             stored = from_toml(config_path.read_text(), game)
-            run = cls(folder, stored, device, quiet, precision)
+            run = cls(folder, stored, device, quiet, precision, actors)
             run._resume()
             return run
         if folder.exists() and any(folder.iterdir()):
@@ -176,7 +182,7 @@ class Run:
             start_net, _ = load_checkpoint(init, get_game(game))
             config = replace(config, network=start_net.config)
         # Everything that can refuse the run does so before the folder exists.
-        run = cls(folder, validate(config), device, quiet, precision)
+        run = cls(folder, validate(config), device, quiet, precision, actors)
         folder.mkdir(parents=True, exist_ok=True)
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
@@ -250,7 +256,7 @@ class Run:
         rng = np.random.default_rng(seed)
         latest, best = self._latest_and_best()
         started = time.perf_counter()
-        samples, play_stats = self._self_play(best, iteration, seed)
+        samples, play_stats, actors = self._self_play(iteration, seed)
         self.buffer.add(iteration, samples)
         optimizer, train_stats, train_seconds = self._train(latest, iteration, rng)
         arena_start = time.perf_counter()
@@ -266,6 +272,7 @@ class Run:
             elo[str(iteration)] = new_elo
         step = self.state["training_step"] + train_stats.steps
         seconds = time.perf_counter() - started
+        play_seconds = seconds if actors else play_stats.seconds
         ev = cfg.evaluation
         record = {
             "iteration": iteration,
@@ -283,14 +290,23 @@ class Run:
             "samples_seen": step * cfg.training.batch_size,
             "buffer_size": len(self.buffer),
             "buffer_window": self.buffer.window(),
+            # With remote actors, selfplay.seconds is the learner's wait for games, and the
+            # rates are over the whole iteration (the actors play on while it trains).
             "selfplay": {**asdict(play_stats),
-                         "games_per_second": play_stats.games_per_second,
-                         "positions_per_second": play_stats.positions_per_second},
+                         "games_per_second": play_stats.games / play_seconds,
+                         "positions_per_second": play_stats.positions / play_seconds},
             "arena": gating and gating.as_dict(),
             "evaluation": evaluation and {"opponent": ev.opponent,
                                           "simulations": ev.simulations,
                                           **evaluation.as_dict()},
             "ground_truth": ground_truth,
+            "actors": actors and {
+                **actors,
+                # Over the iteration: new positions against positions drawn for training
+                # (their ratio: how often each position is trained on).
+                "produced_per_second": len(samples) / seconds,
+                "consumed_per_second": train_stats.steps * cfg.training.batch_size / seconds,
+            },
             "elo": new_elo,
             "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
                         "arena": arena_seconds, "total": seconds},
@@ -302,13 +318,45 @@ class Run:
             self._commit(record, latest, optimizer, elo)
         return record
 
-    def _self_play(self, best: PolicyValueNet, iteration: int, seed: int):
+    def _self_play(self, iteration: int, seed: int):
+        """The iteration's games from the actors, who play with the best network (remote
+        actors with the best they were last sent: they play on while the learner trains),
+        and, for remote actors, what each delivered and any replaced."""
         _reached("selfplay", iteration)
+        actors = self.actors()
+        best = self.state["best_generation"]
+        if self._published != best:
+            actors.publish(best, self._checkpoint(best))
+            self._published = best
         games = self.config.selfplay.games_per_iteration
-        evaluator = NetworkEvaluator(best, self.device, self.precision)
+        started = time.perf_counter()
         with self._bar(games, f"{self._label(iteration)} self-play") as bar:
-            return play_games(self.game, evaluator, self.config.selfplay, seed,
-                              on_game_end=lambda: bar.update(1))
+            deliveries = actors.collect(games, seed, on_game_end=lambda: bar.update(1))
+        samples, stats = merge_deliveries(self.game, deliveries,
+                                          time.perf_counter() - started)
+        if not actors.remote:
+            return samples, stats, None
+        events = [event.as_dict() for event in actors.take_events()]
+        for event in events:
+            self._log(f"actor {event['actor']} died (exit code {event['exitcode']}); "
+                      + ("replaced" if event["replaced"] else "not replaced"))
+        return samples, stats, {"count": self.actor_settings.workers or None,
+                                "per_actor": actor_summary(deliveries, iteration),
+                                "events": events}
+
+    def actors(self):
+        """The self-play actors, started on first use."""
+        if self._actors is None:
+            self._actors = make_actors(self.actor_settings, self.config.game,
+                                       self.config.selfplay, self.device, self.precision,
+                                       self.config.seed, self.folder)
+        return self._actors
+
+    def close(self) -> None:
+        """Stop the actors (remote ones drop the batches they are playing)."""
+        if self._actors is not None:
+            self._actors.close()
+            self._actors = None
 
     def _train(self, latest: PolicyValueNet, iteration: int, rng: np.random.Generator):
         """Training continues from the latest network, with the optimiser state committed
@@ -471,6 +519,12 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
     evaluation = record.get("evaluation")
     if evaluation:
         parts.append(f"vs {evaluation['opponent']} {evaluation['score']:.2f}")
+    actors = record.get("actors")
+    if actors:  # positions made and drawn for training, a second; replacements
+        parts.append(f"made/used {actors['produced_per_second']:.0f}/"
+                     f"{actors['consumed_per_second']:.0f} a s")
+        if actors["events"]:
+            parts.append(f"{len(actors['events'])} actors replaced")
     truth = record.get("ground_truth")
     if truth:
         parts.append(f"optimal {1 - truth['mistake_rate']:.1%}")

@@ -7,6 +7,8 @@ import signal
 import sys
 from pathlib import Path
 
+from zeroplay.actors import ActorSettings
+from zeroplay.errors import UserError
 from zeroplay.network import pick_device
 from zeroplay.run import Run
 from zeroplay.runconfig import default_config, load_config_file
@@ -16,6 +18,42 @@ def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C does
     raise KeyboardInterrupt
 
 
+def actor_settings(args: argparse.Namespace) -> ActorSettings:
+    """Where self-play runs, from the command line (refusing what cannot work)."""
+    if not all(0 <= amount < float("inf") for amount in (args.actor_cpus, args.actor_gpus)):
+        raise UserError("--actor-cpus and --actor-gpus take a number of at least 0")
+    remote = args.workers or args.ray is not None
+    for flag in ("actor_games", "actor_cpus", "actor_gpus"):
+        default = {"actor_games": None, "actor_cpus": 1.0, "actor_gpus": 0.0}[flag]
+        if getattr(args, flag) != default and not remote:
+            raise UserError(f"--{flag.replace('_', '-')} needs --workers or --ray")
+    if args.ray is None and (args.actor_cpus != 1.0 or args.actor_gpus != 0.0):
+        raise UserError("--actor-cpus and --actor-gpus are for Ray actors (--ray)")
+    device = args.actor_device
+    if device != "cpu" and not remote:
+        raise UserError("--actor-device needs --workers or --ray (without them, --device "
+                        "is the one device)")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available() and args.ray is None:
+            raise UserError(f"--actor-device {device}: this machine has no CUDA GPU")
+    elif device != "cpu":
+        raise UserError(f"--actor-device {device!r}: use cpu, cuda or cuda:N")
+    return ActorSettings(workers=args.workers, ray=args.ray, device=device,
+                         games=args.actor_games or 0, threads=args.actor_threads,
+                         cpus=args.actor_cpus, gpus=args.actor_gpus)
+
+
+def _where(actors: ActorSettings) -> str:
+    if actors.ray is not None:
+        return (f"; self-play on {actors.workers or 'one per CPU'} Ray actors "
+                f"({actors.ray or 'a local Ray'}, device {actors.device})")
+    if actors.workers:
+        return f"; self-play on {actors.workers} actor processes (device {actors.device})"
+    return ""
+
+
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.run)
     config = load_config_file(Path(args.config), args.game) if args.config else (
@@ -23,8 +61,9 @@ def run(args: argparse.Namespace) -> int:
     )
     device = pick_device(args.device)
     init = Path(args.init) if args.init else None
+    actors = actor_settings(args)
     session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init,
-                       precision=args.precision)
+                       precision=args.precision, actors=actors)
     if init is not None and session.iteration > 0:
         print(f"note: {folder} already holds a run; --init is ignored", file=sys.stderr)
     target = args.iterations or session.config.iterations
@@ -32,8 +71,7 @@ def run(args: argparse.Namespace) -> int:
         verb = "resuming" if session.iteration else "starting"
         print(f"{verb} {session.config.game} run in {folder} at iteration "
               f"{session.iteration + 1}, until iteration {target} (device {device}, "
-              f"{str(session.dtype).removeprefix('torch.')})",
-              flush=True)
+              f"{str(session.dtype).removeprefix('torch.')})" + _where(actors), flush=True)
     signal.signal(signal.SIGTERM, _terminate)
     try:
         session.run(target)
@@ -41,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"\ninterrupted: {folder} holds a consistent run at iteration "
               f"{session.iteration}; run the same command to resume", file=sys.stderr)
         return 130
+    finally:
+        session.close()
     if not args.quiet:
         print(f"done: best network {folder / 'best.pt'} (generation "
               f"{session.state['best_generation']})")
