@@ -190,3 +190,16 @@ def test_a_ray_run_replaces_an_actor_killed_mid_batch(tmp_path):
     pytest.importorskip("ray", reason="Ray is an extra: pip install -e '.[ray]'")
     folder, metrics = _run_with_a_dying_actor(tmp_path, ["--ray", "--workers", "2"])
     _check_run(folder, metrics)
+
+
+def test_a_second_selfplay_on_a_folder_in_use_stops_with_one_line(tmp_path, capsys):
+    from zeroplay.cli import main
+    from zeroplay.run import folder_lock
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    with folder_lock(folder):  # as a running command holds it
+        code = main(["selfplay", "--game", "tictactoe", "--run", str(folder), "--quiet"])
+    error = capsys.readouterr().err
+    assert code != 0 and "in use by another zeroplay selfplay" in error
+    assert error.count("\n") == 1 and not any(folder.iterdir())  # nothing written

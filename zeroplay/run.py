@@ -18,6 +18,7 @@ iteration that wrote it):
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import io
 import json
 import os
@@ -83,6 +84,23 @@ def _interrupts_deferred():
             signal.signal(sig, handler)
     if received:
         raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path):
+    """Hold the run folder for one command: a second ``selfplay`` on the same folder stops
+    with one line instead of interleaving its commits with ours (the lock goes with the
+    process, kill -9 included)."""
+    handle = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunError(f"{folder} is in use by another zeroplay selfplay; wait for it, "
+                           "or stop it (Ctrl-C) first") from None
+        yield
+    finally:
+        os.close(handle)
 
 
 def _without_negative_zero(value):
@@ -524,7 +542,7 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
         parts.append(f"made/used {actors['produced_per_second']:.0f}/"
                      f"{actors['consumed_per_second']:.0f} a s")
         if actors["events"]:
-            parts.append(f"{len(actors['events'])} actors replaced")
+            parts.append(f"replaced {len(actors['events'])}")
     truth = record.get("ground_truth")
     if truth:
         parts.append(f"optimal {1 - truth['mistake_rate']:.1%}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 from zeroplay.actors import ActorSettings
 from zeroplay.errors import UserError
 from zeroplay.network import pick_device
-from zeroplay.run import Run
+from zeroplay.run import Run, folder_lock
 from zeroplay.runconfig import default_config, load_config_file
 
 
@@ -62,8 +63,19 @@ def run(args: argparse.Namespace) -> int:
     device = pick_device(args.device)
     init = Path(args.init) if args.init else None
     actors = actor_settings(args)
-    session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init,
-                       precision=args.precision, actors=actors)
+    existed = folder.is_dir()
+    with contextlib.ExitStack() as held:
+        if existed:  # resuming (or refused): hold it before reading its state
+            held.enter_context(folder_lock(folder))
+        session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init,
+                           precision=args.precision, actors=actors)
+        if not existed:  # a new run: its folder exists now
+            held.enter_context(folder_lock(folder))
+        return _train(session, args, folder, init, device, actors)
+
+
+def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | None,
+           device, actors: ActorSettings) -> int:
     if init is not None and session.iteration > 0:
         print(f"note: {folder} already holds a run; --init is ignored", file=sys.stderr)
     target = args.iterations or session.config.iterations
