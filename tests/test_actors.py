@@ -203,3 +203,19 @@ def test_a_second_selfplay_on_a_folder_in_use_stops_with_one_line(tmp_path, caps
     error = capsys.readouterr().err
     assert code != 0 and "in use by another zeroplay selfplay" in error
     assert error.count("\n") == 1 and not any(folder.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--actor-gpus", "1"], "--actor-gpus needs --workers or --ray"),
+    (["--workers", "2", "--actor-gpus", "1"], "are for Ray actors (--ray)"),
+    (["--actor-device", "cuda"], "--actor-device needs --workers or --ray"),
+    (["--workers", "2", "--actor-device", "tpu"], "use cpu, cuda or cuda:N"),
+    (["--ray", "--actor-cpus", "-1"], "take a number of at least 0"),
+])
+def test_actor_options_that_cannot_work_stop_with_one_line(tmp_path, capsys, flags, says):
+    from zeroplay.cli import main
+
+    folder = tmp_path / "run"
+    assert main(["selfplay", "--game", "tictactoe", "--run", str(folder), *flags]) != 0
+    error = capsys.readouterr().err
+    assert says in error and error.count("\n") == 1 and not folder.exists()

@@ -220,8 +220,9 @@ def _add_selfplay(commands) -> None:
                         help="actors as Ray actors: alone, on a Ray of their own on this "
                         "machine; with ADDRESS (host:port, or 'auto' for the one 'ray start "
                         "--head' started here), on that cluster (pip install -e '.[ray]')")
-    actors.add_argument("--actor-device", default="cpu", metavar="DEVICE",
-                        help="the actors' torch device: cpu (default), cuda, cuda:N")
+    actors.add_argument("--actor-device", default=None, metavar="DEVICE",
+                        help="the actors' torch device: cpu, cuda, cuda:N (default: cuda "
+                        "with --actor-gpus, else cpu)")
     actors.add_argument("--actor-games", type=_positive, default=None, metavar="N",
                         help="games an actor plays at once (its batch; default: the "
                         "iteration's games shared out; a GPU wants far more)")

@@ -30,7 +30,7 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
             raise UserError(f"--{flag.replace('_', '-')} needs --workers or --ray")
     if args.ray is None and (args.actor_cpus != 1.0 or args.actor_gpus != 0.0):
         raise UserError("--actor-cpus and --actor-gpus are for Ray actors (--ray)")
-    device = args.actor_device
+    device = args.actor_device or ("cuda" if args.actor_gpus > 0 else "cpu")
     if device != "cpu" and not remote:
         raise UserError("--actor-device needs --workers or --ray (without them, --device "
                         "is the one device)")
