@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 from pathlib import Path
@@ -46,6 +47,20 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
                          cpus=args.actor_cpus, gpus=args.actor_gpus)
 
 
+def _share_cores(actors: ActorSettings) -> None:
+    """Leave the cores that actors on this machine use to them: a learner with one torch
+    thread a core besides would oversubscribe them (each process then runs several times
+    slower). An explicit OMP_NUM_THREADS wins; actors on a cluster are not counted."""
+    local = actors.ray is None or actors.ray == ""
+    if not actors.remote or not local or "OMP_NUM_THREADS" in os.environ:
+        return
+    import torch
+
+    cores = os.cpu_count() or 1
+    busy = (actors.workers or max(1, cores - 1)) * actors.threads  # --ray's default count
+    torch.set_num_threads(max(1, cores - busy))
+
+
 def _where(actors: ActorSettings) -> str:
     if actors.ray is not None:
         return (f"; self-play on {actors.workers or 'one per CPU'} Ray actors "
@@ -63,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     device = pick_device(args.device)
     init = Path(args.init) if args.init else None
     actors = actor_settings(args)
+    _share_cores(actors)
     existed = folder.is_dir()
     with contextlib.ExitStack() as held:
         if existed:  # resuming (or refused): hold it before reading its state
