@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import signal
 import subprocess
 import sys
 from dataclasses import replace
@@ -49,9 +50,16 @@ TINY = RunConfig(
 )
 
 
+def _default_sigint() -> None:
+    # A suite started in the background (nohup, `&` without job control) hands SIGINT down
+    # ignored, and Python then never raises KeyboardInterrupt: the interruption tests need
+    # the terminal's behaviour.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def zeroplay(*args: str, **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
-                          text=True, timeout=300, **kwargs)
+                          text=True, timeout=300, preexec_fn=_default_sigint, **kwargs)
 
 
 def test_network_shapes_and_masking():
