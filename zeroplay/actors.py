@@ -291,7 +291,7 @@ class ProcessActors(RemoteActors):
     """``workers`` local actor processes (spawned: a clean torch and numba in each)."""
 
     def __init__(self, workers: int, game_name: str, selfplay: SelfPlayConfig,
-                 settings: ActorSettings, precision: str, run_seed: int, folder: Path):
+                 settings: ActorSettings, precision: str, run_seed: int):
         super().__init__()
         self.game = get_game(game_name)
         self.selfplay = selfplay
@@ -400,7 +400,7 @@ class ProcessActors(RemoteActors):
 
 
 def make_actors(settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
-                device: torch.device, precision: str, run_seed: int, folder: Path):
+                device: torch.device, precision: str, run_seed: int):
     """The actors ``settings`` ask for."""
     if settings.ray is not None:
         from zeroplay.ray_actors import RayActors
@@ -408,5 +408,5 @@ def make_actors(settings: ActorSettings, game_name: str, selfplay: SelfPlayConfi
         return RayActors(settings, game_name, selfplay, precision, run_seed)
     if settings.workers > 0:
         return ProcessActors(settings.workers, game_name, selfplay, settings, precision,
-                             run_seed, folder)
+                             run_seed)
     return InProcessActors(game_name, selfplay, device, precision)

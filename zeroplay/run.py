@@ -367,7 +367,7 @@ class Run:
         if self._actors is None:
             self._actors = make_actors(self.actor_settings, self.config.game,
                                        self.config.selfplay, self.device, self.precision,
-                                       self.config.seed, self.folder)
+                                       self.config.seed)
         return self._actors
 
     def close(self) -> None:
