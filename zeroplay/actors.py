@@ -25,7 +25,7 @@ import queue
 import signal
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
@@ -85,7 +85,6 @@ class ActorEvent:
     actor: int
     exitcode: int | None
     replaced: bool
-    at: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict:
         return {"actor": self.actor, "exitcode": self.exitcode, "replaced": self.replaced}
