@@ -237,8 +237,16 @@ class RemoteActors:
 
     remote = True
 
-    def __init__(self):
+    def __init__(self, settings: ActorSettings, selfplay: SelfPlayConfig, count: int,
+                 run_seed: int):
         self.collector = _Collector()
+        self.settings = settings
+        self.run_seed = run_seed
+        # games in one batch: by default the iteration's, shared out among the actors
+        self.games = settings.games or -(-selfplay.games_per_iteration // count)
+        self.starts: dict[int, int] = {}  # actors started in each slot so far
+        self.lock = threading.Lock()
+        self.closing = threading.Event()
 
     def collect(self, games: int, seed: int, on_game_end=None) -> list[Delivery]:
         """``seed`` is the in-process actors'; remote ones seed each batch their own way."""
@@ -291,19 +299,13 @@ class ProcessActors(RemoteActors):
 
     def __init__(self, workers: int, game_name: str, selfplay: SelfPlayConfig,
                  settings: ActorSettings, precision: str, run_seed: int):
-        super().__init__()
+        super().__init__(settings, selfplay, workers, run_seed)
         self.game = get_game(game_name)
         self.selfplay = selfplay
-        self.settings = settings
-        self.games = settings.games or -(-selfplay.games_per_iteration // workers)
         self.precision = precision
-        self.run_seed = run_seed
         self.context = multiprocessing.get_context("spawn")
         self.published: tuple[int, str] | None = None
         self.actors: dict[int, _LocalActor] = {}
-        self.starts: dict[int, int] = {}
-        self.lock = threading.Lock()
-        self.closing = threading.Event()
         for slot in range(workers):
             self._start(slot)
         self.receiver = threading.Thread(target=self._receive, daemon=True,

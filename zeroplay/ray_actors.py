@@ -48,7 +48,6 @@ class _RayWorker:
 class RayActors(RemoteActors):
     def __init__(self, settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
                  precision: str, run_seed: int):
-        super().__init__()
         try:
             import ray
         except ImportError:
@@ -70,19 +69,14 @@ class RayActors(RemoteActors):
                 raise ActorError(f"cannot start Ray ({where}): {error}") from None
         count = settings.workers or max(
             1, int(ray.cluster_resources().get("CPU", 2) // max(settings.cpus, 1e-9)) - 1)
-        self.settings = settings
-        self.run_seed = run_seed
-        self.games = settings.games or -(-selfplay.games_per_iteration // count)
+        super().__init__(settings, selfplay, count, run_seed)
         self.actor_class = ray.remote(num_cpus=settings.cpus, num_gpus=settings.gpus,
                                       max_restarts=0)(_RayWorker)
         self.arguments = (game_name, selfplay, self.games, settings.device, precision,
                           settings.threads)
         self.crash_at = os.environ.get(ACTOR_CRASH_AT_ENV, "")
-        self.lock = threading.Lock()
-        self.closing = threading.Event()
         self.network: tuple[int, object] | None = None  # generation, object reference
         self.actors: dict[int, object] = {}
-        self.starts: dict[int, int] = {}
         self.batches: dict[int, int] = {}
         self.delivered: dict[int, bool] = {}
         self.in_flight: dict[object, int] = {}  # result reference -> slot
