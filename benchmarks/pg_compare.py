@@ -7,7 +7,8 @@ policy (``--sims 0``) of its ``best.pt`` is measured:
 * tic-tac-toe: the optimal-move rate over the 4,520 positions, and 200 games against random;
 * Connect Four: the arena score against ``mcts:200`` and ``mcts:1000`` (``--games`` games,
   2-move random openings) and the mistake rate on the Pons sets (``--pons DIR``, read in
-  place, e.g. /work/shared/benchmarks/connect4-pons/labels).
+  place, e.g. /work/shared/benchmarks/connect4-pons/labels; the first ``--pons-limit`` of
+  each set, every position counted).
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/pg_compare.py --game tictactoe \\
         --minutes 5 --out /tmp/compare-ttt-5
@@ -77,9 +78,11 @@ def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
         match = play_match(game, raw, opponent, args.games, opening_plies=2, seed=0)
         result[f"vs_mcts{simulations}"] = match.as_dict()
     if args.pons:
-        evaluation = evaluate_agent(raw, load_positions(game, [args.pons]))
+        positions = load_positions(game, [args.pons]).head(args.pons_limit)
+        evaluation = evaluate_agent(raw, positions)
         result["pons_mistake_rate"] = evaluation.overall.mistake_rate
         result["pons_positions"] = evaluation.overall.positions
+        result["pons_mistakes"] = evaluation.overall.mistakes
     return result
 
 
@@ -97,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="Connect Four arena games per opponent (default 40)")
     parser.add_argument("--pons", type=Path, default=None,
                         help="Connect Four: a folder of Pons label files (read in place)")
+    parser.add_argument("--pons-limit", type=int, default=200,
+                        help="the first N positions of each Pons set (default 200: the "
+                        "1,200 of the learning issue's raw-network measure)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     results_path = args.out / "results.json"

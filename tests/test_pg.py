@@ -308,6 +308,22 @@ def test_a_short_run_improves_on_random(tmp_path):
     assert trained["optimal_rate"] > start["optimal_rate"]
 
 
+def test_connect_four_runs_are_measured_on_the_shipped_positions():
+    # best.pt of a Connect Four run is chosen by the raw policy's mistakes on the shipped
+    # 300 labelled positions (as the AlphaZero loop's), not by a score against random.
+    from games import CONNECT4
+    from zeroplay.evaluation import evaluate_agent, load_positions
+    from zeroplay.pg.evaluation import PolicyEvaluation, RawPolicyAgent
+
+    torch.manual_seed(3)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    config = default_config("ppo", "connect4").evaluation
+    measured = PolicyEvaluation(CONNECT4, config, 0).measure(net)
+    by_agent = evaluate_agent(RawPolicyAgent(CONNECT4, net), load_positions(CONNECT4))
+    assert measured["positions"] == by_agent.overall.positions == 300
+    assert measured["optimal_rate"] == pytest.approx(1.0 - by_agent.overall.mistake_rate)
+
+
 def test_a3c_actors_feed_the_learner(tmp_path):
     from zeroplay.pg.run import PGRun
 

@@ -59,17 +59,20 @@ class PolicyEvaluation:
 
     def positions(self):
         if self._positions is None:
-            from zeroplay.evaluation import load_positions
+            from zeroplay.evaluation import PositionFileError, load_positions
 
-            self._positions = load_positions(self.game) if self.game.name == "tictactoe" \
-                else None
-        return self._positions
+            try:  # tic-tac-toe's 4,520 solved positions; Connect Four's shipped 300
+                self._positions = load_positions(self.game)
+            except PositionFileError:
+                self._positions = False  # none for this game
+        return self._positions or None
 
     @torch.no_grad()
     def measure(self, net: PolicyValueNet) -> dict:
         """``vs_random`` and ``vs_perfect`` (W-D-L of the raw policy, colours alternating)
         and ``optimal_rate`` (share of the labelled positions where the raw policy keeps
-        the best outcome; tic-tac-toe's 4,520)."""
+        the best outcome: tic-tac-toe's 4,520 solved positions, Connect Four's shipped
+        300)."""
         c = self.config
         result: dict = {}
         if c.random_games:
