@@ -336,6 +336,25 @@ def test_a3c_actors_feed_the_learner(tmp_path):
     assert "optimal_rate" in records[-1]["evaluation"]
 
 
+def test_a3c_replaces_an_actor_that_dies(tmp_path, monkeypatch):
+    # The one actor exits as under kill -9 before sending its second gradient; the learner
+    # starts another in its slot and the run goes on (without a replacement it would wait
+    # for a gradient that never comes, and fail at the shortened timeout).
+    from zeroplay.actors import ACTOR_CRASH_AT_ENV
+    from zeroplay.pg import a3c
+    from zeroplay.pg.run import PGRun
+
+    monkeypatch.setenv(ACTOR_CRASH_AT_ENV, "0:1")
+    monkeypatch.setattr(a3c, "GRADIENT_TIMEOUT", 60.0)
+    settings = {**SMALL_SETTINGS, "a3c": {"actors": 1, "games_per_gradient": 8}}
+    PGRun.open(tmp_path, "a3c", "tictactoe", settings, quiet=True).run(4)
+    records = _metrics(tmp_path)
+    assert [r["iteration"] for r in records] == [1, 2, 3, 4]
+    events = [e for r in records for e in r.get("actor_events", [])]
+    # (the first gradient may be lost too: read while its actor exits, its tensors gone)
+    assert events == [{"actor": 0, "exitcode": 137, "replaced": True}]
+
+
 def test_the_alphago_recipe_gives_a_searchable_checkpoint(tmp_path):
     from zeroplay.agents import RandomAgent, make_agent
     from zeroplay.arena import play_match

@@ -95,8 +95,9 @@ def batch_seed(run_seed: int, slot: int, start: int, batch: int) -> int:
     return int(np.random.SeedSequence([run_seed, slot, start, batch]).generate_state(1)[0])
 
 
-def _crash_point(slot: int, start: int, batch: int):
-    """The test hook's callback for this batch of the slot's first actor, or None."""
+def crash_point(slot: int, start: int, batch: int):
+    """The test hook's callback for this batch of the slot's first actor, or None (also
+    used by A3C's actors)."""
     if start or os.environ.get(ACTOR_CRASH_AT_ENV) != f"{slot}:{batch}":
         return None
     return lambda: os._exit(137)  # no cleanup, no flush: what kill -9 leaves
@@ -278,7 +279,7 @@ def _actor_process(conn: Connection, slot: int, start: int, run_seed: int, game_
                 _, generation, path = message
                 worker.set_network(generation, path)
             seed = batch_seed(run_seed, slot, start, batch)
-            generation, samples, stats = worker.play(seed, _crash_point(slot, start, batch))
+            generation, samples, stats = worker.play(seed, crash_point(slot, start, batch))
             conn.send(("games", generation, samples, stats))
             batch += 1
     except (EOFError, BrokenPipeError, ConnectionResetError):

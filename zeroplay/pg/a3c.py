@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import queue as queue_module
+import sys
 import time
 
 import numpy as np
@@ -20,6 +21,8 @@ import torch
 import torch.multiprocessing as mp
 
 from games import Game, get_game
+from zeroplay.actors import MAX_FRUITLESS_STARTS, crash_point
+from zeroplay.errors import UserError
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import losses
 from zeroplay.pg.algorithms import (
@@ -32,11 +35,17 @@ from zeroplay.pg.config import PGConfig
 from zeroplay.pg.rollouts import play_against_pool, policy_and_value
 
 GRADIENT_TIMEOUT = 600.0  # seconds the learner waits for an actor before giving up
+POLL_SECONDS = 1.0  # how often a waiting learner looks for dead actors
 
 
-def actor_main(rank: int, game_name: str, config: PGConfig, shared: PolicyValueNet,
-               version, gradients, stop, seed: int) -> None:
-    """An actor process: play, compute a gradient, send it; until ``stop`` is set."""
+class A3CError(UserError):
+    """A3C's actors cannot go on (they keep dying, or none sends a gradient)."""
+
+
+def actor_main(rank: int, start: int, game_name: str, config: PGConfig,
+               shared: PolicyValueNet, version, gradients, stop, seed: int) -> None:
+    """An actor process: play, compute a gradient, send it; until ``stop`` is set.
+    ``start`` counts the actors that held this slot before (the crash test hook's key)."""
     torch.set_num_threads(1)
     game = get_game(game_name)
     local = copy.deepcopy(shared).eval()
@@ -59,6 +68,9 @@ def actor_main(rank: int, game_name: str, config: PGConfig, shared: PolicyValueN
                      for p in local.parameters()]
             stats.update(vs_pool=outcomes.as_dict(), positions=len(batch), actor=rank,
                          mean_return=float(batch.rewards[batch.dones].mean()))
+            crash = crash_point(rank, start, count)
+            if crash is not None:
+                crash()
             gradients.put((used_version, grads, stats, batch.planes, batch.legal))
             count += 1
             if count % config.pool.every == 0:
@@ -69,33 +81,72 @@ def actor_main(rank: int, game_name: str, config: PGConfig, shared: PolicyValueN
 
 
 class A3CActors:
-    """The actor processes of a run, and the learner's side of their gradient queue."""
+    """The actor processes of a run, and the learner's side of their gradient queue.
+
+    An actor that dies (a crash, kill -9) is replaced as the self-play actors are
+    (``zeroplay.actors``): its gradient in progress is lost, and a run whose actors keep
+    dying before sending anything stops with an error."""
 
     def __init__(self, game: Game, config: PGConfig, net: PolicyValueNet, iteration: int):
-        context = mp.get_context("spawn")
+        self.context = mp.get_context("spawn")
+        self.game = game
         self.shared = net
         net.share_memory()
-        self.version = context.Value("i", iteration)
-        self.gradients = context.Queue(maxsize=2 * config.a3c.actors)
-        self.stop_event = context.Event()
+        self.version = self.context.Value("i", iteration)
+        self.gradients = self.context.Queue(maxsize=2 * config.a3c.actors)
+        self.stop_event = self.context.Event()
         self.config = config
-        self.processes = [
-            context.Process(target=actor_main, daemon=True, args=(
-                rank, game.name, config, net, self.version, self.gradients, self.stop_event,
-                config.seed * 1_000_003 + iteration * 101 + rank))
-            for rank in range(config.a3c.actors)]
-        for process in self.processes:
-            process.start()
+        self.iteration = iteration
+        self.starts = [0] * config.a3c.actors  # actors that held each slot so far
+        self.fruitless = 0  # replacements in a row that died before sending a gradient
+        self.events: list[dict] = []  # deaths not yet reported in a metrics record
+        self.processes = [self._start(rank) for rank in range(config.a3c.actors)]
+
+    def _start(self, rank: int):
+        start = self.starts[rank]
+        seed = self.config.seed * 1_000_003 + self.iteration * 101 + rank + 7919 * start
+        process = self.context.Process(target=actor_main, daemon=True, args=(
+            rank, start, self.game.name, self.config, self.shared, self.version,
+            self.gradients, self.stop_event, seed))
+        process.start()
+        return process
+
+    def _replace_dead(self) -> None:
+        for rank, process in enumerate(self.processes):
+            if process.is_alive() or self.stop_event.is_set():
+                continue
+            self.fruitless += 1
+            replace_it = self.fruitless < MAX_FRUITLESS_STARTS
+            self.events.append({"actor": rank, "exitcode": process.exitcode,
+                                "replaced": replace_it})
+            if not replace_it:
+                raise A3CError(f"A3C actors keep dying before sending a gradient (actor "
+                               f"{rank}, exit code {process.exitcode}); see their messages "
+                               "above")
+            print(f"A3C actor {rank} died (exit code {process.exitcode}); starting another",
+                  file=sys.stderr, flush=True)
+            self.starts[rank] += 1
+            self.processes[rank] = self._start(rank)
+
+    def _next_gradient(self) -> tuple:
+        """The next gradient in the queue, replacing dead actors while it waits."""
+        deadline = time.perf_counter() + GRADIENT_TIMEOUT
+        while time.perf_counter() < deadline:
+            try:
+                return self.gradients.get(timeout=POLL_SECONDS)
+            except queue_module.Empty:
+                pass
+            except (OSError, EOFError, RuntimeError):
+                continue  # sent by an actor that has died since: its tensors are gone
+            self._replace_dead()
+        raise A3CError(f"no gradient from any actor in {GRADIENT_TIMEOUT / 60:g} minutes")
 
     def apply_gradient(self, net: PolicyValueNet, optimizer: torch.optim.Optimizer) -> dict:
         """Wait for the next actor's gradient and step the learner's network with it."""
         started = time.perf_counter()
-        try:
-            used_version, grads, stats, planes, legal = self.gradients.get(
-                timeout=GRADIENT_TIMEOUT)
-        except queue_module.Empty:
-            raise RuntimeError("no gradient from any actor in 10 minutes") from None
+        used_version, grads, stats, planes, legal = self._next_gradient()
         waited = time.perf_counter() - started
+        self.fruitless = 0
         optimizer.zero_grad(set_to_none=True)
         for parameter, grad in zip(net.parameters(), grads, strict=True):
             parameter.grad = grad
@@ -108,8 +159,9 @@ class A3CActors:
         with self.version.get_lock():
             staleness = self.version.value - used_version
             self.version.value += 1
-        return {**stats, "staleness": staleness, "wait_seconds": waited,
-                "kl": kl}
+        events, self.events = self.events, []
+        return {**stats, "staleness": staleness, "wait_seconds": waited, "kl": kl,
+                **({"actor_events": events} if events else {})}
 
     def stop(self) -> None:
         self.stop_event.set()
