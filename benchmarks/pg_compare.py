@@ -89,10 +89,10 @@ def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--game", choices=("tictactoe", "connect4"), required=True)
-    parser.add_argument("--minutes", type=float, required=True, help="wall time per method")
+    parser.add_argument("--minutes", type=float, default=None, help="wall time per method")
     parser.add_argument("--methods", nargs="+", choices=METHODS,
                         default=["reinforce", "a2c", "ppo", "trpo", "alphazero"])
-    parser.add_argument("--out", type=Path, required=True, help="a folder for the runs")
+    parser.add_argument("--out", type=Path, default=None, help="a folder for the runs")
     parser.add_argument("--iterations", type=int, default=None,
                         help="iterations of every run (default: each method's own; a "
                         "policy-gradient run may then end before the time is up)")
@@ -103,7 +103,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pons-limit", type=int, default=200,
                         help="the first N positions of each Pons set (default 200: the "
                         "1,200 of the learning issue's raw-network measure)")
+    parser.add_argument("--measure", type=Path, nargs="+", default=None, metavar="CHECKPOINT",
+                        help="only measure these checkpoints (e.g. an AlphaZero run's "
+                        "30-minute generation), one JSON line each, and exit")
     args = parser.parse_args(argv)
+    if args.measure:
+        for checkpoint in args.measure:
+            print(json.dumps({"checkpoint": str(checkpoint),
+                              **measure(args.game, checkpoint, args)}), flush=True)
+        return 0
+    if args.out is None or args.minutes is None:
+        parser.error("--minutes and --out are required to train")
     args.out.mkdir(parents=True, exist_ok=True)
     results_path = args.out / "results.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
