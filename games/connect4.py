@@ -153,9 +153,9 @@ class ConnectFour(Game):
 # table and "Learning loop v2").
 RUN_DEFAULTS = {
     "iterations": 200,
-    # 4x48 rather than 5x64: 2.3x the positions a second on a 2-core CPU, and self-play is
-    # inference-bound.
-    "network": {"blocks": 4, "channels": 48, "value_hidden": 48},
+    # 6x64: fewer mistakes at equal wall time than 4x48, though it plays fewer positions a
+    # second (README, "What each piece buys").
+    "network": {"blocks": 6, "channels": 64, "value_hidden": 64},
     "selfplay": {"games_per_iteration": 128, "simulations": 160, "temperature_moves": 10},
     "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
                  "learning_rate_decay": 0.985, "window_min_positions": 25_000,
