@@ -182,7 +182,9 @@ def _check_run(folder: Path, metrics: list[dict], replacement_delivers: bool = T
 
 
 def test_a_workers_run_replaces_an_actor_killed_mid_batch(tmp_path):
-    folder, metrics = _run_with_a_dying_actor(tmp_path, ["--workers", "2"])
+    # One actor: the run cannot go on until its replacement delivers (with two, the short
+    # run could end on the survivor's games before the replacement had started).
+    folder, metrics = _run_with_a_dying_actor(tmp_path, ["--workers", "1"])
     _check_run(folder, metrics)
 
 
