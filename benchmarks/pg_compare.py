@@ -14,7 +14,9 @@ policy (``--sims 0``) of its ``best.pt`` is measured:
         --minutes 5 --out /tmp/compare-ttt-5
 
 Runs one method at a time (one core each); results go to OUT/results.json and a table on
-stdout. ``--methods`` picks a subset (default: reinforce a2c ppo trpo alphazero).
+stdout (``--plot``: also OUT/comparison.png). ``--methods`` picks a subset (default:
+reinforce a2c ppo trpo alphazero). ``--measure CHECKPOINT... [--out OUT]`` measures existing
+networks instead (e.g. an AlphaZero run's 30-minute generation), into OUT/results.json too.
 """
 
 from __future__ import annotations
@@ -86,6 +88,33 @@ def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
     return result
 
 
+def mistake_shares(results: dict) -> list[tuple[str, float]]:
+    """Each measured row's raw-policy mistake share, best first: Connect Four's on the Pons
+    positions, tic-tac-toe's on its 4,520 (1 - the optimal-move rate)."""
+    rows = []
+    for name, row in results.items():
+        if "pons_mistake_rate" in row:
+            rows.append((name, float(row["pons_mistake_rate"])))
+        elif "optimal_rate" in row:
+            rows.append((name, 1.0 - float(row["optimal_rate"])))
+    return sorted(rows, key=lambda item: item[1])
+
+
+def plot(results: dict, title: str, path: Path) -> Path:
+    """A bar a row: the raw policy's mistake share (``zeroplay report``'s matplotlib)."""
+    from zeroplay.report import _finish, pyplot
+
+    rows = mistake_shares(results)
+    fig, ax = pyplot().subplots(figsize=(7, 0.45 * len(rows) + 1.2))
+    ax.barh([name for name, _ in rows][::-1], [100 * share for _, share in rows][::-1])
+    for y, (_, share) in enumerate(rows[::-1]):
+        ax.annotate(f"{100 * share:.1f}%", (100 * share, y), xytext=(3, 0),
+                    textcoords="offset points", va="center", fontsize=8)
+    ax.set_xlabel("raw policy's mistakes, % of positions")
+    ax.set_title(title, fontsize=10)
+    return _finish(fig, ax, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--game", choices=("tictactoe", "connect4"), required=True)
@@ -106,11 +135,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--measure", type=Path, nargs="+", default=None, metavar="CHECKPOINT",
                         help="only measure these checkpoints (e.g. an AlphaZero run's "
                         "30-minute generation), one JSON line each, and exit")
+    parser.add_argument("--label", default=None,
+                        help="with --measure and --out: the name of the one checkpoint's "
+                        "row in OUT/results.json (default: FOLDER/STEM)")
+    parser.add_argument("--plot", action="store_true",
+                        help="also draw OUT/comparison.png: each row's raw mistake share")
     args = parser.parse_args(argv)
     if args.measure:
+        if args.label and len(args.measure) > 1:
+            parser.error("--label names one --measure checkpoint")
+        results_path = args.out / "results.json" if args.out else None
+        results = json.loads(results_path.read_text()) if results_path and \
+            results_path.exists() else {}
         for checkpoint in args.measure:
-            print(json.dumps({"checkpoint": str(checkpoint),
-                              **measure(args.game, checkpoint, args)}), flush=True)
+            row = measure(args.game, checkpoint, args)
+            print(json.dumps({"checkpoint": str(checkpoint), **row}), flush=True)
+            results[args.label or f"{checkpoint.parent.name}/{checkpoint.stem}"] = row
+        if results_path:
+            results_path.write_text(json.dumps(results, indent=1) + "\n")
         return 0
     if args.out is None or args.minutes is None:
         parser.error("--minutes and --out are required to train")
@@ -150,6 +192,9 @@ def main(argv: list[str] | None = None) -> int:
         if "error" in row:
             cells.append(row["error"])
         print("  ".join(cells))
+    if args.plot:
+        title = f"{args.game}, {args.minutes:g} minutes of training each, raw policy"
+        print(f"wrote {plot(results, title, args.out / 'comparison.png')}")
     return 0
 
 
