@@ -186,12 +186,13 @@ class InProcessActors:
         pass
 
 
-class _Collector:
-    """The learner's side of remote actors: a queue of deliveries filled in the background
-    while the learner trains, and the record of deaths and replacements."""
+class ActorDeaths:
+    """The record of actors' deaths and replacements, and the rule for giving up: three
+    deaths in a row of actors that had delivered nothing (also A3C's, which deliver
+    gradients)."""
 
-    def __init__(self):
-        self.deliveries: queue.Queue = queue.Queue()
+    def __init__(self, delivery: str = "a game"):
+        self.delivery = delivery
         self.events: list[ActorEvent] = []
         self.error: str | None = None
         self.fruitless = 0  # starts in a row that died before delivering anything
@@ -203,8 +204,8 @@ class _Collector:
             self.fruitless = 0 if delivered else self.fruitless + 1
             replace_it = self.fruitless < MAX_FRUITLESS_STARTS
             if not replace_it and self.error is None:
-                self.error = (f"actors keep dying before delivering a game (actor {slot}, "
-                              f"exit code {exitcode}); see their messages above")
+                self.error = (f"actors keep dying before delivering {self.delivery} (actor "
+                              f"{slot}, exit code {exitcode}); see their messages above")
             self.events.append(ActorEvent(slot, exitcode, replace_it))
             return replace_it
 
@@ -212,6 +213,15 @@ class _Collector:
         with self.lock:
             events, self.events = self.events, []
         return events
+
+
+class _Collector(ActorDeaths):
+    """The learner's side of remote actors: a queue of deliveries filled in the background
+    while the learner trains, and the record of deaths and replacements."""
+
+    def __init__(self):
+        super().__init__()
+        self.deliveries: queue.Queue = queue.Queue()
 
     def collect(self, games: int, on_game_end=None) -> list[Delivery]:
         """At least ``games`` games (whole batches, waiting for them), and every batch that

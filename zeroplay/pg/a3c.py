@@ -21,7 +21,7 @@ import torch
 import torch.multiprocessing as mp
 
 from games import Game, get_game
-from zeroplay.actors import MAX_FRUITLESS_STARTS, crash_point
+from zeroplay.actors import ActorDeaths, crash_point
 from zeroplay.errors import UserError
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import losses
@@ -98,8 +98,8 @@ class A3CActors:
         self.config = config
         self.iteration = iteration
         self.starts = [0] * config.a3c.actors  # actors that held each slot so far
-        self.fruitless = 0  # replacements in a row that died before sending a gradient
-        self.events: list[dict] = []  # deaths not yet reported in a metrics record
+        self.delivered = [False] * config.a3c.actors  # the slot's actor sent a gradient
+        self.deaths = ActorDeaths("a gradient")
         self.processes = [self._start(rank) for rank in range(config.a3c.actors)]
 
     def _start(self, rank: int):
@@ -115,17 +115,12 @@ class A3CActors:
         for rank, process in enumerate(self.processes):
             if process.is_alive() or self.stop_event.is_set():
                 continue
-            self.fruitless += 1
-            replace_it = self.fruitless < MAX_FRUITLESS_STARTS
-            self.events.append({"actor": rank, "exitcode": process.exitcode,
-                                "replaced": replace_it})
-            if not replace_it:
-                raise A3CError(f"A3C actors keep dying before sending a gradient (actor "
-                               f"{rank}, exit code {process.exitcode}); see their messages "
-                               "above")
+            if not self.deaths.died(rank, process.exitcode, self.delivered[rank]):
+                raise A3CError(f"A3C {self.deaths.error}")
             print(f"A3C actor {rank} died (exit code {process.exitcode}); starting another",
                   file=sys.stderr, flush=True)
             self.starts[rank] += 1
+            self.delivered[rank] = False
             self.processes[rank] = self._start(rank)
 
     def _next_gradient(self) -> tuple:
@@ -146,7 +141,7 @@ class A3CActors:
         started = time.perf_counter()
         used_version, grads, stats, planes, legal = self._next_gradient()
         waited = time.perf_counter() - started
-        self.fruitless = 0
+        self.delivered[stats["actor"]] = True
         optimizer.zero_grad(set_to_none=True)
         for parameter, grad in zip(net.parameters(), grads, strict=True):
             parameter.grad = grad
@@ -159,7 +154,7 @@ class A3CActors:
         with self.version.get_lock():
             staleness = self.version.value - used_version
             self.version.value += 1
-        events, self.events = self.events, []
+        events = [event.as_dict() for event in self.deaths.take_events()]
         return {**stats, "staleness": staleness, "wait_seconds": waited, "kl": kl,
                 **({"actor_events": events} if events else {})}
 
