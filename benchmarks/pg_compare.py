@@ -88,6 +88,11 @@ def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
     return result
 
 
+def read_results(path: Path | None) -> dict:
+    """The rows measured so far (none without a file)."""
+    return json.loads(path.read_text()) if path is not None and path.exists() else {}
+
+
 def mistake_shares(results: dict) -> list[tuple[str, float]]:
     """Each measured row's raw-policy mistake share, best first: Connect Four's on the Pons
     positions, tic-tac-toe's on its 4,520 (1 - the optimal-move rate)."""
@@ -145,8 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.label and len(args.measure) > 1:
             parser.error("--label names one --measure checkpoint")
         results_path = args.out / "results.json" if args.out else None
-        results = json.loads(results_path.read_text()) if results_path and \
-            results_path.exists() else {}
+        results = read_results(results_path)
         for checkpoint in args.measure:
             row = measure(args.game, checkpoint, args)
             print(json.dumps({"checkpoint": str(checkpoint), **row}), flush=True)
@@ -158,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--minutes and --out are required to train")
     args.out.mkdir(parents=True, exist_ok=True)
     results_path = args.out / "results.json"
-    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    results = read_results(results_path)
     for method in args.methods:
         folder = args.out / method
         if method in results:
