@@ -107,7 +107,7 @@ def mistake_shares(results: dict) -> list[tuple[str, float]]:
 
 def plot(results: dict, title: str, path: Path) -> Path:
     """A bar a row: the raw policy's mistake share (``zeroplay report``'s matplotlib)."""
-    from zeroplay.report import _finish, pyplot
+    from zeroplay.report import finish_figure, pyplot
 
     rows = mistake_shares(results)
     fig, ax = pyplot().subplots(figsize=(7, 0.45 * len(rows) + 1.2))
@@ -117,7 +117,7 @@ def plot(results: dict, title: str, path: Path) -> Path:
                     textcoords="offset points", va="center", fontsize=8)
     ax.set_xlabel("raw policy's mistakes, % of positions")
     ax.set_title(title, fontsize=10)
-    return _finish(fig, ax, path)
+    return finish_figure(fig, ax, path)
 
 
 def main(argv: list[str] | None = None) -> int:

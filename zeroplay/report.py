@@ -83,7 +83,9 @@ def wall_minutes(records: list[dict]) -> np.ndarray:
     return np.cumsum(seconds) / 60.0
 
 
-def _finish(fig, axes, path: Path) -> Path:
+def finish_figure(fig, axes, path: Path) -> Path:
+    """Grid and legends on every axis, then the figure saved to ``path`` and closed (every
+    plot here ends so, the benchmarks' too)."""
     for ax in np.atleast_1d(axes):
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
@@ -158,7 +160,7 @@ def plot_strength(records: list[dict], path: Path) -> Path | None:
             ax.set_title(f"Mistakes against perfect play{suffix} (lower is better)")
     axes[-1].set_xlim(left=0)
     axes[-1].set_xlabel("wall time (minutes, sum of iteration times)")
-    return _finish(fig, axes, path)
+    return finish_figure(fig, axes, path)
 
 
 def plot_losses(records: list[dict], path: Path) -> Path:
@@ -184,7 +186,7 @@ def plot_losses(records: list[dict], path: Path) -> Path:
     value_ax.set_title("Value loss, overall and by game stage")
     value_ax.set_ylim(bottom=0)
     value_ax.set_xlabel("iteration")
-    return _finish(fig, (policy_ax, value_ax), path)
+    return finish_figure(fig, (policy_ax, value_ax), path)
 
 
 def plot_entropy(records: list[dict], path: Path) -> Path:
@@ -200,7 +202,7 @@ def plot_entropy(records: list[dict], path: Path) -> Path:
     ax.set_xlabel("iteration")
     ax.set_ylabel("entropy (nats)")
     ax.set_title("Policy entropy against target entropy (training batches)")
-    return _finish(fig, ax, path)
+    return finish_figure(fig, ax, path)
 
 
 def plot_throughput(records: list[dict], path: Path) -> Path:
@@ -222,7 +224,7 @@ def plot_throughput(records: list[dict], path: Path) -> Path:
     time_ax.set_ylabel("seconds")
     time_ax.set_xlabel("iteration")
     time_ax.set_title("Time per iteration, by part (evaluation matches in 'arena')")
-    return _finish(fig, (speed_ax, time_ax), path)
+    return finish_figure(fig, (speed_ax, time_ax), path)
 
 
 def plot_promotions(records: list[dict], path: Path) -> Path:
@@ -247,7 +249,7 @@ def plot_promotions(records: list[dict], path: Path) -> Path:
     best_ax.set_ylabel("best generation")
     best_ax.set_xlabel("iteration")
     best_ax.set_title("The best network's generation")
-    return _finish(fig, (score_ax, best_ax), path)
+    return finish_figure(fig, (score_ax, best_ax), path)
 
 
 def report_run(run: Path | str, out: Path | str | None = None) -> tuple[list[Path], list[str]]:
@@ -301,4 +303,4 @@ def plot_mistakes_by_stage(evaluations: Sequence[Evaluation], labels: Sequence[s
     positions = evaluations[0].positions
     fig.suptitle(f"Mistakes against perfect play, {positions.game.name}, {len(positions)} "
                  "positions (95% intervals)")
-    return _finish(fig, axes, Path(path))
+    return finish_figure(fig, axes, Path(path))
