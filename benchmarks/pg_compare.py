@@ -93,6 +93,11 @@ def read_results(path: Path | None) -> dict:
     return json.loads(path.read_text()) if path is not None and path.exists() else {}
 
 
+def write_results(path: Path, results: dict) -> None:
+    """Every row measured so far, rewritten after each new one."""
+    path.write_text(json.dumps(results, indent=1) + "\n")
+
+
 def mistake_shares(results: dict) -> list[tuple[str, float]]:
     """Each measured row's raw-policy mistake share, best first: Connect Four's on the Pons
     positions, tic-tac-toe's on its 4,520 (1 - the optimal-move rate)."""
@@ -156,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps({"checkpoint": str(checkpoint), **row}), flush=True)
             results[args.label or f"{checkpoint.parent.name}/{checkpoint.stem}"] = row
         if results_path:
-            results_path.write_text(json.dumps(results, indent=1) + "\n")
+            write_results(results_path, results)
         return 0
     if args.out is None or args.minutes is None:
         parser.error("--minutes and --out are required to train")
@@ -180,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             results[method] = {"seconds": round(seconds, 1),
                                **measure(args.game, best, args)}
-        results_path.write_text(json.dumps(results, indent=1) + "\n")
+        write_results(results_path, results)
     print(f"{args.game}, {args.minutes:g} minutes of training each, raw policy (--sims 0):")
     for method, row in results.items():
         cells = [f"{method:10}"]
