@@ -154,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.measure:
         if args.label and len(args.measure) > 1:
             parser.error("--label names one --measure checkpoint")
+        if args.out:
+            args.out.mkdir(parents=True, exist_ok=True)  # as the training path does
         results_path = args.out / "results.json" if args.out else None
         results = read_results(results_path)
         for checkpoint in args.measure:
