@@ -152,14 +152,15 @@ class ConnectFour(Game):
 # The configuration ``zeroplay selfplay --game connect4`` starts from (README: the settings
 # table and "Learning loop v2").
 RUN_DEFAULTS = {
-    # Sized for 2 cores with one actor beside the learner (--workers 1): 260 iterations in
-    # under 2 hours, the learning rate reaching its floor at the last (README, "Shipped
-    # checkpoints"; the network's size: "What each piece buys").
-    "iterations": 260,
+    # Sized for 2 cores with one actor beside the learner (--workers 1): 430 iterations in
+    # under 3 hours; the learning rate falls to 1e-4 by iteration 260 and to its floor of
+    # 3e-5 by 363 (README, "Shipped checkpoints"; the network's size: "What each piece buys").
+    "iterations": 430,
     "network": {"blocks": 6, "channels": 96, "value_hidden": 64},
     "selfplay": {"games_per_iteration": 128, "simulations": 160, "temperature_moves": 10},
     "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
-                 "learning_rate_decay": 0.9885, "window_min_positions": 25_000,
+                 "learning_rate_decay": 0.9885, "min_learning_rate": 3e-5,
+                 "window_min_positions": 25_000,
                  "value_target_search_weight": 0.5},
     # No gating match: 30 games cannot tell a better network (README, "Gating").
     "gating": {"games": 0, "always_promote": True, "opening_moves": 2},
