@@ -10,13 +10,17 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from zeroplay.errors import UserError
 from zeroplay.evaluation import STAGES, Evaluation, MistakeCount
 from zeroplay.stats import wilson_interval
+
+if TYPE_CHECKING:  # matplotlib is optional (the report extra): for annotations only
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 INSTALL_HINT = "plots need matplotlib: pip install 'zeroplay[report]'"
 STAGE_COLOURS = {"opening": "tab:green", "middle": "tab:orange", "end": "tab:purple"}
@@ -83,7 +87,7 @@ def wall_minutes(records: list[dict]) -> np.ndarray:
     return np.cumsum(seconds) / 60.0
 
 
-def finish_figure(fig, axes, path: Path) -> Path:
+def finish_figure(fig: Figure, axes: Axes | Sequence[Axes] | np.ndarray, path: Path) -> Path:
     """Grid and legends on every axis, then the figure saved to ``path`` and closed (every
     plot here ends so, the benchmarks' too)."""
     for ax in np.atleast_1d(axes):
