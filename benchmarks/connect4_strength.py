@@ -1,8 +1,9 @@
 """How strong a Connect Four agent is: matches, and the mistake rate on Pons' test sets.
 
     python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N] [--seed S]
-        [--rollout-weight W]
-        [--pons DIR] [--positions 200] [--opponents mcts:1000,random]
+        [--rollout-weight W] [--search-option KEY=VALUE ...]
+        [--pons DIR] [--positions 200] [--skip 0] [--sets NAME,...]
+        [--opponents mcts:1000,random]
 
 Matches: 100 games against each opponent (colours alternate, 2-move random openings). The 50
 colour-swapped pairs cover nearly all 49 two-move openings (49 with seed 0, 48 with seeds 1
@@ -13,32 +14,70 @@ Mistake rate (the metric AlphaZero.jl reports): on positions of Pascal Pons' tes
 share where the agent's move is not among the moves that keep the best game-theoretic
 outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
 ``../shared/benchmarks/connect4-pons``; nothing is copied into the project.
+
+Tuning the agent's search without tuning on the reported positions: ``--skip 200`` starts
+after the first 200 mistake-possible positions of each set (the ones the README reports),
+``--sets`` picks sets, and ``--search-option c_puct=2.5`` (repeatable) overrides a field of
+the checkpoint agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
 from games import CONNECT4
-from zeroplay.agents import make_agent
+from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
+from zeroplay.config import SearchConfig
 from zeroplay.evaluation import evaluate_agent, read_positions
 
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
 
 
-def mistake_rate(agent, labels: Path, limit: int) -> dict:
-    """Mistakes among the first ``limit`` positions of a label file where a mistake is
-    possible (some legal move loses the best outcome)."""
+def mistake_rate(agent, labels: Path, limit: int, skip: int = 0) -> dict:
+    """Mistakes among ``limit`` positions of a label file where a mistake is possible (some
+    legal move loses the best outcome), after skipping the first ``skip`` of them."""
     positions = read_positions(CONNECT4, [labels])
-    positions = positions.take(np.flatnonzero(positions.mistake_possible)[:limit])
+    positions = positions.take(np.flatnonzero(positions.mistake_possible)[skip:skip + limit])
     count = evaluate_agent(agent, positions).overall
     return {"positions": count.positions, "mistakes": count.mistakes,
             "mistake_rate": count.mistake_rate_possible}
+
+
+def search_options(pairs: list[str]) -> dict:
+    """``KEY=VALUE`` strings as ``SearchConfig`` fields, each value of its field's type."""
+    fields = {f.name: f for f in dataclasses.fields(SearchConfig)}
+    options = {}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        if key not in fields or not value:
+            raise SystemExit(f"--search-option {pair!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(fields)}")
+        default = getattr(SearchConfig(), key)
+        kind = float if default is None else type(default)  # None: dirichlet_alpha's "auto"
+        try:
+            options[key] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        except ValueError:
+            raise SystemExit(
+                f"--search-option {pair!r}: {value!r} is not a {kind.__name__}") from None
+    return options
+
+
+def with_search_options(agent, options: dict):
+    """``agent`` with its search settings changed (checkpoint and mcts agents only)."""
+    if not options:
+        return agent
+    if not isinstance(agent, SearchAgent):
+        raise SystemExit("--search-option needs a searching agent (not --sims 0)")
+    agent.config = agent.config.with_(**options)
+    agent.searcher = None  # rebuilt with the new settings by reset
+    agent.reset(1)
+    return agent
 
 
 def main() -> None:
@@ -51,24 +90,34 @@ def main() -> None:
     parser.add_argument("--opponents", default="mcts:1000,random")
     parser.add_argument("--pons", type=Path, default=None, help="the connect4-pons folder")
     parser.add_argument("--positions", type=int, default=200, help="per test set")
+    parser.add_argument("--skip", type=int, default=0,
+                        help="skip the first N mistake-possible positions of each set")
+    parser.add_argument("--sets", default=",".join(SETS), help="label files' names")
+    parser.add_argument("--search-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a SearchConfig field of the agent (repeatable)")
     args = parser.parse_args()
+    options = search_options(args.search_option)
     report: dict = {"agent": args.agent, "sims": args.sims, "seed": args.seed,
-                    "rollout_weight": args.rollout_weight, "matches": {}, "mistakes": {}}
+                    "rollout_weight": args.rollout_weight, "search_options": options,
+                    "skip": args.skip, "matches": {}, "mistakes": {}}
     for opponent in filter(None, args.opponents.split(",")):
-        agent = make_agent(args.agent, CONNECT4, seed=args.seed, simulations=args.sims,
-                           rollout_weight=args.rollout_weight)
+        agent = with_search_options(
+            make_agent(args.agent, CONNECT4, seed=args.seed, simulations=args.sims,
+                       rollout_weight=args.rollout_weight), options)
         result = play_match(CONNECT4, agent,
                             make_agent(opponent, CONNECT4, seed=args.seed + 1),
                             args.games, opening_plies=2, seed=args.seed)
         report["matches"][opponent] = result.as_dict()
         print(json.dumps({opponent: result.as_dict()}), flush=True)
     if args.pons:
-        agent = make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims,
-                           rollout_weight=args.rollout_weight)
-        for name in SETS:
+        agent = with_search_options(
+            make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims,
+                       rollout_weight=args.rollout_weight), options)
+        for name in filter(None, args.sets.split(",")):
             labels = args.pons / "labels" / f"{name}.tsv"
             if labels.exists():
-                report["mistakes"][name] = mistake_rate(agent, labels, args.positions)
+                report["mistakes"][name] = mistake_rate(agent, labels, args.positions,
+                                                        args.skip)
                 print(json.dumps({name: report["mistakes"][name]}), flush=True)
     print(json.dumps(report))
 
