@@ -24,8 +24,8 @@ the checkpoint agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +35,7 @@ from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
 from zeroplay.config import SearchConfig
 from zeroplay.evaluation import evaluate_agent, read_positions
+from zeroplay.runconfig import ConfigError, _typed
 
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
 
@@ -50,22 +51,21 @@ def mistake_rate(agent, labels: Path, limit: int, skip: int = 0) -> dict:
 
 
 def search_options(pairs: list[str]) -> dict:
-    """``KEY=VALUE`` strings as ``SearchConfig`` fields, each value of its field's type."""
-    fields = {f.name: f for f in dataclasses.fields(SearchConfig)}
-    options = {}
+    """``KEY=VALUE`` strings (TOML values) as ``SearchConfig`` fields, each name and type
+    checked as a run's config file is (``runconfig``)."""
+    data = {}
     for pair in pairs:
-        key, _, value = pair.partition("=")
-        if key not in fields or not value:
-            raise SystemExit(f"--search-option {pair!r}: expected KEY=VALUE with KEY one of "
-                             f"{', '.join(fields)}")
-        default = getattr(SearchConfig(), key)
-        kind = float if default is None else type(default)  # None: dirichlet_alpha's "auto"
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise SystemExit(f"--search-option {pair!r}: expected KEY=VALUE")
         try:
-            options[key] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
-        except ValueError:
-            raise SystemExit(
-                f"--search-option {pair!r}: {value!r} is not a {kind.__name__}") from None
-    return options
+            data[key] = tomllib.loads(f"x = {value}")["x"]
+        except tomllib.TOMLDecodeError:
+            data[key] = value  # a bare word: a string, which the type check may refuse
+    try:
+        return _typed(SearchConfig, data, "--search-option")
+    except ConfigError as error:
+        raise SystemExit(str(error)) from None
 
 
 def with_search_options(agent, options: dict):
