@@ -35,7 +35,7 @@ from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
 from zeroplay.config import SearchConfig
 from zeroplay.evaluation import evaluate_agent, read_positions
-from zeroplay.runconfig import ConfigError, _typed
+from zeroplay.runconfig import ConfigError, typed_settings
 
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
 
@@ -63,7 +63,7 @@ def search_options(pairs: list[str]) -> dict:
         except tomllib.TOMLDecodeError:
             data[key] = value  # a bare word: a string, which the type check may refuse
     try:
-        return _typed(SearchConfig, data, "--search-option")
+        return typed_settings(SearchConfig, data, "--search-option")
     except ConfigError as error:
         raise SystemExit(str(error)) from None
 
@@ -74,9 +74,7 @@ def with_search_options(agent, options: dict):
         return agent
     if not isinstance(agent, SearchAgent):
         raise SystemExit("--search-option needs a searching agent (not --sims 0)")
-    agent.config = agent.config.with_(**options)
-    agent.searcher = None  # rebuilt with the new settings by reset
-    agent.reset(1)
+    agent.configure(agent.config.with_(**options))
     return agent
 
 

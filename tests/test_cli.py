@@ -225,3 +225,15 @@ def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
     assert make_agent("mcts:30", TICTACTOE, simulations=0).config.simulations == 30
     with pytest.raises(AgentSpecError, match="bare mcts"):
         make_agent("mcts", TICTACTOE, simulations=0)
+
+
+def test_configure_changes_what_the_next_search_spends():
+    from games import TICTACTOE
+    from zeroplay.agents import make_agent
+
+    agent = make_agent("mcts:30", TICTACTOE, simulations=0)
+    state = TICTACTOE.initial_state()
+    assert agent.analyze(state).simulations == 30
+    agent.configure(agent.config.with_(simulations=7))
+    assert agent.searcher.config.simulations == 7
+    assert agent.analyze(state).simulations == 7

@@ -162,6 +162,12 @@ class SearchAgent(Agent):
             )
         self._roots = [None] * num_games  # the state each tree's root holds, if any
 
+    def configure(self, config) -> None:
+        """Search with ``config`` from now on; the trees start afresh."""
+        self.config = config
+        self.searcher = None
+        self.reset(1)
+
     def _place_roots(self, slots, states) -> None:
         for slot, state in zip(slots, states, strict=True):
             root = self._roots[slot]

@@ -158,7 +158,10 @@ def to_toml(config: RunConfig) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _typed(cls, data: dict, where: str):
+def typed_settings(cls: type, data: dict, where: str) -> dict:
+    """``data``'s settings checked against the dataclass ``cls``: an unknown name or a value
+    of the wrong type raises ``ConfigError`` naming ``where``; an integer given for a float
+    setting becomes a float."""
     known = {f.name: f for f in fields(cls)}
     out = {}
     for key, v in data.items():
@@ -185,7 +188,7 @@ def apply_sections(base, data: dict, sections: dict, where: str) -> tuple[dict, 
         section = data.pop(name, {})
         if not isinstance(section, dict):
             raise ConfigError(f"[{name}] must be a table")
-        changes[name] = replace(getattr(base, name), **_typed(cls, section, name))
+        changes[name] = replace(getattr(base, name), **typed_settings(cls, section, name))
     for key in ("iterations", "seed"):
         if key in data:
             v = data.pop(key)

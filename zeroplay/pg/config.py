@@ -11,7 +11,7 @@ from typing import Any
 from zeroplay.config import SettingError, check_ranges, setting
 from zeroplay.errors import UserError
 from zeroplay.network import NetworkConfig
-from zeroplay.runconfig import ConfigError, _typed, apply_sections
+from zeroplay.runconfig import ConfigError, apply_sections, typed_settings
 
 ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
 BASELINES = ("none", "value")
@@ -142,7 +142,7 @@ def typed(cls: type, data: dict, where: str) -> dict:
     """``data``'s values checked against the types of ``cls``'s defaults (the check of
     ``zeroplay selfplay``'s configuration files), as ``PGConfigError``."""
     try:
-        return _typed(cls, data, where)
+        return typed_settings(cls, data, where)
     except ConfigError as error:
         raise PGConfigError(str(error)) from None
 
