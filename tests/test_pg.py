@@ -355,6 +355,21 @@ def test_a3c_replaces_an_actor_that_dies(tmp_path, monkeypatch):
     assert events == [{"actor": 0, "exitcode": 137, "replaced": True}]
 
 
+
+def test_a3c_a_dead_actors_late_gradient_does_not_count_for_its_successor():
+    # Slot 0's first actor queued a gradient and died; its replacement (start 1) has sent
+    # nothing. Reading the old gradient must leave the slot undelivered, or a replacement
+    # that keeps dying would look fruitful and never stop the run.
+    from zeroplay.pg.a3c import A3CActors
+
+    actors = A3CActors.__new__(A3CActors)  # the bookkeeping only: no processes
+    actors.starts, actors.delivered = [1, 0], [False, False]
+    actors._note_delivery({"actor": 0, "actor_start": 0})
+    assert actors.delivered == [False, False]
+    actors._note_delivery({"actor": 0, "actor_start": 1})
+    actors._note_delivery({"actor": 1, "actor_start": 0})
+    assert actors.delivered == [True, True]
+
 def test_the_alphago_recipe_gives_a_searchable_checkpoint(tmp_path):
     from zeroplay.agents import RandomAgent, make_agent
     from zeroplay.arena import play_match

@@ -67,6 +67,7 @@ def actor_main(rank: int, start: int, game_name: str, config: PGConfig,
             grads = [p.grad.detach().clone() if p.grad is not None else torch.zeros_like(p)
                      for p in local.parameters()]
             stats.update(vs_pool=outcomes.as_dict(), positions=len(batch), actor=rank,
+                         actor_start=start,
                          mean_return=float(batch.rewards[batch.dones].mean()))
             crash = crash_point(rank, start, count)
             if crash is not None:
@@ -123,6 +124,13 @@ class A3CActors:
             self.delivered[rank] = False
             self.processes[rank] = self._start(rank)
 
+    def _note_delivery(self, stats: dict) -> None:
+        # A gradient queued by an actor that has died since must not count for the
+        # actor now holding its slot: that one may still die without delivering.
+        rank = stats["actor"]
+        if stats["actor_start"] == self.starts[rank]:
+            self.delivered[rank] = True
+
     def _next_gradient(self) -> tuple:
         """The next gradient in the queue, replacing dead actors while it waits."""
         deadline = time.perf_counter() + GRADIENT_TIMEOUT
@@ -141,7 +149,7 @@ class A3CActors:
         started = time.perf_counter()
         used_version, grads, stats, planes, legal = self._next_gradient()
         waited = time.perf_counter() - started
-        self.delivered[stats["actor"]] = True
+        self._note_delivery(stats)
         optimizer.zero_grad(set_to_none=True)
         for parameter, grad in zip(net.parameters(), grads, strict=True):
             parameter.grad = grad
