@@ -51,6 +51,7 @@ BAD_VALUES = {
     ("gating", "simulations"): 0,
     ("gating", "threshold"): 1.2,
     ("gating", "opening_moves"): 9,  # tic-tac-toe has 9 moves in all
+    ("selfplay", "random_opening_moves"): 9,
     ("evaluation", "games"): -1,
     ("evaluation", "simulations"): 0,
     ("evaluation", "every"): 0,

@@ -238,6 +238,29 @@ def test_positions_before_a_random_move_learn_their_search_value():
     assert checked >= 5
 
 
+
+def test_random_openings_start_games_at_many_plies_none_recorded_or_over():
+    from games.base import PLY
+    from zeroplay.selfplay import random_opening
+
+    rng = np.random.default_rng(0)
+    for plies in range(9):
+        state = random_opening(TICTACTOE, plies, rng)
+        assert not TICTACTOE.is_terminal(state)
+        assert int(state[PLY]) <= plies
+    cfg = SelfPlayConfig(games_per_iteration=60, simulations=8, random_opening_moves=4,
+                         temperature_moves=0)
+    samples, _ = play_games(TICTACTOE, PerfectTicTacToe(), cfg, seed=1)
+    first_plies = [int(samples.ply[rows].min()) for rows in games_of(samples)]
+    # Every start from 0 to 4 random moves occurs, nothing before a game's start is
+    # recorded, and every move from there on is (consecutive plies).
+    assert set(first_plies) == {0, 1, 2, 3, 4}
+    for rows in games_of(samples):
+        assert np.array_equal(np.diff(samples.ply[rows]), np.ones(len(rows) - 1))
+    plain, _ = play_games(TICTACTOE, PerfectTicTacToe(), replace(cfg, random_opening_moves=0),
+                          seed=1)
+    assert set(int(plain.ply[rows].min()) for rows in games_of(plain)) == {0}
+
 # ---- the commit point ---------------------------------------------------------------------
 
 WRITE_POINTS = ["saving:checkpoint", "saving:optimizer", "saving:samples", "saving:metrics",

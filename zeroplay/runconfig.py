@@ -34,6 +34,11 @@ class SelfPlayConfig:
     # also handle. The positions before a random move learn their search value, not the
     # outcome the random move may have spoilt.
     random_move_fraction: float = setting(0.0, 0, 1, open_high=True)
+    # Each game starts after a random number of random moves, drawn uniformly from 0 to
+    # this (none ends the game; they are neither searched nor recorded): the positions that
+    # weaker play reaches, such as the Pons test sets' openings, become training positions,
+    # and since every recorded move is searched no outcome is spoilt by a random one.
+    random_opening_moves: int = setting(0, 0)
     # Network outputs kept for positions met again (transpositions, shared openings, mirror
     # images): slots of the evaluation cache, 40 bytes each for Connect Four; 0 = no cache.
     cache_entries: int = setting(1 << 18, 0, 1 << 26)
@@ -242,9 +247,11 @@ def validate(config: RunConfig) -> RunConfig:
         raise ConfigError(f"[selfplay] cheap_simulations = {sp.cheap_simulations}: expected "
                           f"at most simulations ({sp.simulations})")
     game = get_game(config.game)
-    if config.gating.opening_moves >= game.max_game_length:
-        raise ConfigError(f"[gating] opening_moves = {config.gating.opening_moves}: expected "
-                          f"fewer than the {game.max_game_length} moves of a game")
+    for section, key, moves in (("gating", "opening_moves", config.gating.opening_moves),
+                                ("selfplay", "random_opening_moves", sp.random_opening_moves)):
+        if moves >= game.max_game_length:
+            raise ConfigError(f"[{section}] {key} = {moves}: expected fewer than the "
+                              f"{game.max_game_length} moves of a game")
     slots = config.selfplay.parallel_games or config.selfplay.games_per_iteration
     searches = [("selfplay", slots, config.selfplay.simulations),
                 ("gating", config.gating.games, config.gating.simulations)]

@@ -108,6 +108,19 @@ def game_samples(game: Game, index: int, history: list, winner: int,
                    np.full(len(outcome), index, dtype=np.int32))
 
 
+def random_opening(game: Game, plies: int, rng: np.random.Generator) -> np.ndarray:
+    """The position after ``plies`` uniformly random moves from the start, none of which
+    ends the game (fewer moves where every move would)."""
+    state = game.initial_state()
+    for _ in range(plies):
+        moves = [a for a in game.legal_actions(state)
+                 if not game.is_terminal(game.apply(state, int(a)))]
+        if not moves:
+            break
+        state = game.apply(state, int(rng.choice(moves)))
+    return state
+
+
 def play_games(
     game: Game,
     evaluator,
@@ -143,7 +156,9 @@ def play_games(
     def begin(slot: int) -> None:
         nonlocal started
         game_of[slot], started = started, started + 1
-        states[slot] = game.initial_state()
+        plies = (int(rng.integers(0, cfg.random_opening_moves + 1))
+                 if cfg.random_opening_moves else 0)
+        states[slot] = random_opening(game, plies, rng)
         searcher.set_root(slot, states[slot])
 
     def end(slot: int, winner: int | None) -> bool:
