@@ -146,12 +146,10 @@ class SearchAgent(Agent):
     def __init__(self, game: Game, evaluator, config, seed: int | None = None, name: str = ""):
         super().__init__(game)
         self.evaluator = evaluator
-        self.config = config
         self.seed = 0 if seed is None else seed
         self.name = name or f"search:{config.simulations}"
         self.temperature = 0.0
-        self.searcher = None
-        self.reset(1)
+        self.configure(config)
 
     def reset(self, num_games: int) -> None:
         from zeroplay.searcher import Searcher
