@@ -380,11 +380,13 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
                         for p in solve_all(TICTACTOE)}
 
     def mass_on_worse_moves(proven_targets: bool) -> tuple[float, int]:
-        cfg = SelfPlayConfig(games_per_iteration=32, simulations=48, temperature_moves=9,
+        cfg = SelfPlayConfig(games_per_iteration=64, simulations=48, temperature_moves=9,
                              proven_targets=proven_targets)
         torch.manual_seed(5)  # the same network whatever ran before
         net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
-        samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), cfg, seed=5)
+        # float32 whatever the CPU: the automatic choice (bfloat16 with AMX) plays other games
+        samples, _ = play_games(TICTACTOE, NetworkEvaluator(net, precision="float32"), cfg,
+                                seed=5)
         mass, proven = 0.0, 0
         for planes, legal, policy, value in zip(samples.planes, samples.legal, samples.policy,
                                                 samples.search_value, strict=True):
@@ -399,7 +401,7 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
 
     exact, proven = mass_on_worse_moves(True)
     visits, _ = mass_on_worse_moves(False)
-    assert proven > 100
+    assert proven > 150  # 191 here; enough proven roots for the next line to mean something
     assert exact == 0.0 and visits > 1.0
 
 
