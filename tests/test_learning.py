@@ -127,6 +127,16 @@ def test_precision_choice(monkeypatch):
         compute_dtype(cpu, "float16")
 
 
+def test_a_run_warns_only_where_the_automatic_choice_left_a_cpu_in_float32():
+    from zeroplay.commands.selfplay import precision_note
+
+    cpu, gpu = torch.device("cpu"), torch.device("cuda")
+    assert "no AMX" in precision_note(cpu, torch.float32, "auto")
+    assert precision_note(cpu, torch.bfloat16, "auto") is None  # AMX
+    assert precision_note(cpu, torch.float32, "float32") is None  # asked for
+    assert precision_note(gpu, torch.float32, "auto") is None  # a GPU's own reasons
+
+
 def test_bfloat16_evaluator_agrees_with_float32():
     torch.manual_seed(3)
     net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=2, channels=16, value_hidden=16))

@@ -8,12 +8,16 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from zeroplay.actors import ActorSettings
 from zeroplay.errors import UserError
 from zeroplay.network import pick_device
 from zeroplay.run import Run, folder_lock
 from zeroplay.runconfig import default_config, load_config_file
+
+if TYPE_CHECKING:
+    import torch
 
 
 def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C does
@@ -61,6 +65,18 @@ def _share_cores(actors: ActorSettings) -> None:
     torch.set_num_threads(max(1, cores - busy))
 
 
+def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> str | None:
+    """A warning for a CPU that the automatic choice left in float32 (no AMX): the README's
+    training times were measured in bfloat16 on an AMX CPU, several times faster."""
+    import torch
+
+    if device.type == "cpu" and precision == "auto" and dtype == torch.float32:
+        return ("note: this CPU has no AMX, so the network runs in float32, several times "
+                "slower than the bfloat16 the README's training times were measured in "
+                "(README: 'Precision')")
+    return None
+
+
 def _where(actors: ActorSettings) -> str:
     if actors.ray is not None:
         return (f"; self-play on {actors.workers or 'one per CPU'} Ray actors "
@@ -100,6 +116,9 @@ def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | No
         print(f"{verb} {session.config.game} run in {folder} at iteration "
               f"{session.iteration + 1}, until iteration {target} (device {device}, "
               f"{str(session.dtype).removeprefix('torch.')})" + _where(actors), flush=True)
+        note = precision_note(device, session.dtype, args.precision)
+        if note:
+            print(note, file=sys.stderr)
     signal.signal(signal.SIGTERM, _terminate)
     try:
         session.run(target)
