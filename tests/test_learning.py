@@ -25,6 +25,8 @@ from zeroplay.network import (
     PolicyValueNet,
     compute_dtype,
     fused_for_inference,
+    masked_log_softmax,
+    memory_format_for,
 )
 from zeroplay.replay import ReplayBuffer, read_samples, write_samples
 from zeroplay.run import INTERRUPT_AT_ENV
@@ -125,6 +127,26 @@ def test_precision_choice(monkeypatch):
     assert compute_dtype(cpu) == torch.bfloat16
     with pytest.raises(UserError, match="expected one of auto, float32, bfloat16"):
         compute_dtype(cpu, "float16")
+
+
+def test_channels_last_on_a_cpu_gives_the_default_layouts_results():
+    cpu, gpu = torch.device("cpu"), torch.device("cuda")
+    assert memory_format_for(torch.float32, cpu) == torch.channels_last
+    assert memory_format_for(torch.bfloat16, gpu) == torch.channels_last
+    assert memory_format_for(torch.float32, gpu) == torch.contiguous_format
+    torch.manual_seed(4)
+    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=2, channels=16, value_hidden=16)).eval()
+    planes = torch.randint(0, 2, (8, CONNECT4.num_planes, 6, 7)).float()
+    legal = torch.ones(8, CONNECT4.num_actions, dtype=torch.bool)
+    evaluator = NetworkEvaluator(net, precision="float32")
+    assert evaluator.memory_format == torch.channels_last
+    priors, values = evaluator.evaluate(CONNECT4, planes.numpy(), legal.numpy(), None)
+    with torch.inference_mode():
+        logits, expected_values = net(planes)  # the unfused network, default layout
+    expected = masked_log_softmax(logits, legal).exp().numpy()
+    assert np.allclose(priors, expected, atol=1e-5)
+    assert np.allclose(values, expected_values.numpy(), atol=1e-5)
+    assert not np.allclose(priors, 1 / CONNECT4.num_actions, atol=1e-3)
 
 
 def test_a_run_warns_only_where_the_automatic_choice_left_a_cpu_in_float32():

@@ -125,10 +125,12 @@ def compute_dtype(device: torch.device, precision: str = "auto") -> torch.dtype:
     return torch.float32
 
 
-def memory_format_for(dtype: torch.dtype) -> torch.memory_format:
-    """Channels-last for bfloat16, which oneDNN's AMX kernels prefer (inference 1.6x, training
-    1.4x over the default layout in bfloat16 here); the default layout otherwise."""
-    return torch.channels_last if dtype == torch.bfloat16 else torch.contiguous_format
+def memory_format_for(dtype: torch.dtype, device: torch.device) -> torch.memory_format:
+    """Channels-last on a CPU, which oneDNN's kernels prefer in both dtypes, and for bfloat16
+    anywhere; the default layout for float32 on a GPU (README, "Precision": the speed-ups)."""
+    if device.type == "cpu" or dtype == torch.bfloat16:
+        return torch.channels_last
+    return torch.contiguous_format
 
 
 class NetworkEvaluator:
@@ -137,7 +139,7 @@ class NetworkEvaluator:
     It evaluates a BatchNorm-folded snapshot of ``net`` taken at construction (about 10%
     more evaluations a second here), so later training of ``net`` does not reach it. The
     snapshot runs in ``compute_dtype(device, precision)``, in ``memory_format_for`` that dtype
-    (``zeroplay bench`` compares the speed with float32).
+    and device (``zeroplay bench`` compares the speed with float32).
     """
 
     compiled_kind = None
@@ -147,7 +149,7 @@ class NetworkEvaluator:
                  precision: str = "auto"):
         self.device = device or next(net.parameters()).device
         self.dtype = compute_dtype(self.device, precision)
-        self.memory_format = memory_format_for(self.dtype)
+        self.memory_format = memory_format_for(self.dtype, self.device)
         self.net = fused_for_inference(net.to(self.device)).to(
             dtype=self.dtype, memory_format=self.memory_format)
         self.seconds = 0.0  # time spent here, for the self-play breakdown

@@ -104,10 +104,10 @@ def train(
 ) -> TrainStats:
     """``cfg.steps_per_iteration`` optimiser steps on batches drawn from ``buffer``. With
     ``dtype`` bfloat16 the forward pass runs under autocast (weights and optimiser stay in
-    float32; the losses are taken in float32) in the channels-last layout."""
+    float32; the losses are taken in float32); the layout is ``memory_format_for``'s."""
     device = next(net.parameters()).device
     low_precision = dtype == torch.bfloat16
-    memory_format = memory_format_for(dtype)
+    memory_format = memory_format_for(dtype, device)
     net.to(memory_format=memory_format)
     lr = learning_rate(cfg, iteration)
     for group in optimizer.param_groups:
