@@ -71,9 +71,9 @@ def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> 
     import torch
 
     if device.type == "cpu" and precision == "auto" and dtype == torch.float32:
-        return ("note: this CPU has no AMX, so the network runs in float32, several times "
-                "slower than the bfloat16 the README's training times were measured in "
-                "(README: 'Precision')")
+        return ("note: this CPU has no AMX, so the network runs in float32; the README's "
+                "training times, measured in bfloat16 on an AMX CPU, take several times "
+                "longer here (README: 'Precision')")
     return None
 
 
