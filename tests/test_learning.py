@@ -267,6 +267,31 @@ def test_training_fits_a_fixed_small_batch(dtype):
     assert last.policy_loss < first.policy_loss - 0.3
 
 
+def test_the_fused_optimizer_takes_the_unfused_steps():
+    # The fused AdamW is a speed change only: 20 steps from one start agree with the
+    # per-parameter loop's, weight decay included.
+    cfg = TrainingConfig(learning_rate=1e-2, weight_decay=0.1)
+    torch.manual_seed(0)
+    fused_net = PolicyValueNet(TICTACTOE, TINY.network)
+    loop_net = PolicyValueNet(TICTACTOE, TINY.network)
+    loop_net.load_state_dict(fused_net.state_dict())
+    start = {name: p.detach().clone() for name, p in fused_net.named_parameters()}
+    fused = make_optimizer(fused_net, cfg)
+    loop = torch.optim.AdamW(loop_net.parameters(), lr=1e-2, weight_decay=0.1, foreach=False)
+    assert fused.defaults["fused"]
+    x = torch.randn(32, TICTACTOE.num_planes, *TICTACTOE.board_shape)
+    for net, optimizer in ((fused_net, fused), (loop_net, loop)):
+        for _ in range(20):
+            logits, value = net(x)
+            optimizer.zero_grad()
+            (logits.square().mean() + (value - 0.5).square().mean()).backward()
+            optimizer.step()
+    for a, b in zip(fused_net.parameters(), loop_net.parameters(), strict=True):
+        assert torch.allclose(a, b, atol=1e-5)
+    assert any(not torch.allclose(a, start[name]) for name, a in
+               fused_net.named_parameters())  # the steps moved the weights
+
+
 @pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
 def test_augmentation_maps_positions_and_policies_together(game):
     rng = np.random.default_rng(0)

@@ -77,8 +77,11 @@ def value_target(samples: Samples, cfg: TrainingConfig) -> np.ndarray:
 
 
 def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Optimizer:
+    """AdamW, fused (one kernel over all parameters a step, not a loop over them) on the
+    devices that have the fused kernel: a small network's step is mostly that loop."""
+    fused = next(net.parameters()).device.type in ("cpu", "cuda")
     return torch.optim.AdamW(net.parameters(), lr=cfg.learning_rate,
-                             weight_decay=cfg.weight_decay)
+                             weight_decay=cfg.weight_decay, fused=fused)
 
 
 def learning_rate(cfg: TrainingConfig, iteration: int) -> float:
