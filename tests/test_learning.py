@@ -277,7 +277,8 @@ def test_the_fused_optimizer_takes_the_unfused_steps():
     loop_net.load_state_dict(fused_net.state_dict())
     start = {name: p.detach().clone() for name, p in fused_net.named_parameters()}
     fused = make_optimizer(fused_net, cfg)
-    loop = torch.optim.AdamW(loop_net.parameters(), lr=1e-2, weight_decay=0.1, foreach=False)
+    loop = torch.optim.AdamW(loop_net.parameters(), lr=cfg.learning_rate,
+                             weight_decay=cfg.weight_decay, foreach=False)
     assert fused.defaults["fused"]
     x = torch.randn(32, TICTACTOE.num_planes, *TICTACTOE.board_shape)
     for net, optimizer in ((fused_net, fused), (loop_net, loop)):
