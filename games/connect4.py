@@ -152,12 +152,13 @@ class ConnectFour(Game):
 # The configuration ``zeroplay selfplay --game connect4`` starts from (README: the settings
 # table and "Learning loop v2").
 RUN_DEFAULTS = {
-    # Sized for 2 cores with one actor beside the learner (--workers 1): 430 iterations in
-    # under 3 hours; the learning rate falls to 1e-4 by iteration 260 and to its floor of
-    # 3e-5 by 363 (README, "Shipped checkpoints"; the network's size: "What each piece buys").
-    "iterations": 430,
-    "network": {"blocks": 6, "channels": 96, "value_hidden": 64},
-    "selfplay": {"games_per_iteration": 128, "simulations": 160, "temperature_moves": 10},
+    # Sized for a 2-core machine without AMX (float32) with one actor beside the learner
+    # (--workers 1): 180 iterations in about 2 hours there. Half the simulations and twice the
+    # games of the earlier 6x96 recipe learned faster per minute (README, "Shipped checkpoints").
+    "iterations": 180,
+    "network": {"blocks": 4, "channels": 48, "value_hidden": 32},
+    "selfplay": {"games_per_iteration": 256, "simulations": 80, "temperature_moves": 10,
+                 "random_opening_moves": 10},
     "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
                  "learning_rate_decay": 0.9885, "min_learning_rate": 3e-5,
                  "window_min_positions": 25_000,
