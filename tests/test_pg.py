@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -263,6 +264,77 @@ def test_interrupt_while_saving_leaves_a_resumable_run(tmp_path):
     assert [r["iteration"] for r in _metrics(folder)] == [1, 2, 3, 4, 5, 6]
 
 
+# ---- the commit point: a crash at any write of a save resumes to the same folder -------------
+PG_WRITE_POINTS = ["saving:network", "saving", "saving:best", "saving:optimizer",
+                   "saving:metrics", "saving:state", "saving:publish", "saving:cleanup"]
+
+
+class Crash(BaseException):
+    pass
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items()
+                if "seconds" not in k and k != "elapsed"}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def pg_folder_contents(folder) -> dict:
+    """What a resumed run must reproduce: the files, the state and metrics without
+    timings, and the weights of latest.pt, best.pt and the pool."""
+    state = _without_timings(json.loads((folder / "state.json").read_text()))
+    names = ["latest.pt", "best.pt", *(f"gen_{g:04d}.pt" for g in state["pool"])]
+    return {"files": sorted(p.name for p in folder.iterdir()), "state": state,
+            "metrics": [_without_timings(m) for m in _metrics(folder)],
+            "weights": {name: torch.load(folder / name, weights_only=True)["weights"]
+                        for name in names}}
+
+
+def start_pg_run(folder):
+    from zeroplay.pg.run import PGRun
+
+    return PGRun.open(folder, "a2c", "tictactoe", SMALL_SETTINGS, quiet=True)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_pg(tmp_path_factory) -> dict:
+    folder = tmp_path_factory.mktemp("whole") / "run"
+    start_pg_run(folder).run(4)
+    return pg_folder_contents(folder)
+
+
+@pytest.mark.parametrize("point", PG_WRITE_POINTS)
+def test_a_crash_at_any_write_of_a_save_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
+                                                                   uninterrupted_pg):
+    from zeroplay.pg.run import PGRun
+
+    folder = tmp_path / "run"
+
+    def crash(code):  # in place of os._exit: what a kill -9 at that point leaves
+        raise Crash
+
+    monkeypatch.setenv("ZEROPLAY_CRASH_AT", f"{point}:4")  # the second save
+    monkeypatch.setattr(os, "_exit", crash)
+    with pytest.raises(Crash):
+        start_pg_run(folder).run(4)
+    monkeypatch.delenv("ZEROPLAY_CRASH_AT")
+    committed = json.loads((folder / "state.json").read_text())["iteration"]
+    assert committed == (4 if point in ("saving:publish", "saving:cleanup") else 2)
+    resumed = PGRun.open(folder, "a2c", "tictactoe", quiet=True)
+    assert resumed.iteration == committed
+    resumed.run(4)
+    contents = pg_folder_contents(folder)
+    assert contents["files"] == uninterrupted_pg["files"]
+    assert contents["state"] == uninterrupted_pg["state"]
+    assert contents["metrics"] == uninterrupted_pg["metrics"]
+    for name, weights in uninterrupted_pg["weights"].items():
+        for key, tensor in weights.items():
+            assert torch.equal(contents["weights"][name][key], tensor), (name, key)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--set", "ppo.epsilon=2"], "epsilon"),
     (["--set", "nonsense"], "SECTION.KEY=VALUE"),
@@ -287,7 +359,7 @@ def test_a_run_refuses_another_algorithm_and_new_settings(tmp_path):
     PGRun.open(folder, "a2c", "tictactoe", SMALL_SETTINGS, quiet=True).run(2)
     with pytest.raises(PGRunError, match="a2c run"):
         PGRun.open(folder, "ppo", "tictactoe")
-    with pytest.raises(PGRunError, match="only apply to a new run"):
+    with pytest.raises(PGRunError, match=r"ppo\.epsilon.*--override-config"):
         PGRun.open(folder, "a2c", "tictactoe", {"ppo": {"epsilon": 0.1}})
 
 

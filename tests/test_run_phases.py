@@ -333,17 +333,15 @@ def uninterrupted(tmp_path_factory) -> dict:
 def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
                                                          uninterrupted):
     folder = tmp_path / "run"
-    real = run_module._reached
 
-    def crash_at(where, iteration):
-        if (where, iteration) == (point, 2):
-            raise Crash
-        real(where, iteration)
+    def crash(code):  # in place of os._exit: what a kill -9 at that point leaves
+        raise Crash
 
-    monkeypatch.setattr(run_module, "_reached", crash_at)
+    monkeypatch.setenv(run_module.CRASH_AT_ENV, f"{point}:2")
+    monkeypatch.setattr(os, "_exit", crash)
     with pytest.raises(Crash):
         start_run(folder).run(3)
-    monkeypatch.setattr(run_module, "_reached", real)
+    monkeypatch.delenv(run_module.CRASH_AT_ENV)
     committed = json.loads((folder / "state.json").read_text())["iteration"]
     assert committed == (2 if point in ("saving:best", "saving:cleanup") else 1)
     resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,

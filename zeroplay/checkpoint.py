@@ -4,7 +4,6 @@ from the file (``torch.load(weights_only=True)`` accepts tensors and plain data 
 from __future__ import annotations
 
 import io
-import os
 import pickle
 import warnings
 from pathlib import Path
@@ -15,23 +14,13 @@ from games import Game, get_game
 from zeroplay import __version__
 from zeroplay.errors import UserError
 from zeroplay.network import NetworkConfig, PolicyValueNet
+from zeroplay.runfolder import atomic_write_bytes  # the file and its folder synced
 
 FORMAT = "zeroplay-checkpoint-1"
 
 
 class CheckpointError(UserError):
     """A file that is not a usable checkpoint (reported to the user in one line)."""
-
-
-def atomic_write_bytes(path: Path, write) -> None:
-    """Write via a temporary file in the same folder and rename, so readers never see half."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as handle:
-        write(handle)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
 
 
 def save_checkpoint(path: Path, net: PolicyValueNet, generation: int, step: int,

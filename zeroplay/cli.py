@@ -195,7 +195,12 @@ def _add_selfplay(commands) -> None:
     _add_game(selfplay)
     selfplay.add_argument("--run", required=True, metavar="DIR", help="the run folder")
     selfplay.add_argument("--config", metavar="FILE",
-                          help="a TOML configuration for a new run (default: the game's)")
+                          help="a TOML configuration for a new run (default: the game's); "
+                          "resuming with one that differs from the run's is refused")
+    selfplay.add_argument("--override-config", action="store_true",
+                          help="resume with --config's settings where they differ from the "
+                          "run's (not the network's), recorded in DIR/config.toml and "
+                          "DIR/config_changes.jsonl")
     selfplay.add_argument("--init", metavar="CHECKPOINT",
                           help="start a new run from these weights (e.g. a shipped "
                           "checkpoint) instead of a random network")
@@ -275,7 +280,13 @@ def _add_pg(commands) -> None:
                     "run (default 0)")
     pg.add_argument("--config", metavar="FILE", help="a TOML file of settings for a new run")
     pg.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="one setting for a new run, e.g. pool.size=20 (repeatable)")
+                    help="one setting for a new run, e.g. pool.size=20 (repeatable); "
+                    "resuming with settings (--config, --set, --seed, --baseline) that "
+                    "give another configuration than the run's is refused")
+    pg.add_argument("--override-config", action="store_true",
+                    help="resume with those settings where they differ from the run's (not "
+                    "algo, game or the network's), recorded in DIR/config.toml and "
+                    "DIR/config_changes.jsonl")
     pg.add_argument("--episodes", type=_positive, default=None,
                     help="cartpole: episodes to train (default 500)")
     pg.add_argument("--threads", type=_positive, default=1,

@@ -13,17 +13,18 @@ iteration that wrote it):
   resumed run reads only what it names (a newer file, from an iteration that never
   committed, is ignored and overwritten)
 * ``best.pt``: a copy of the best generation, refreshed after the commit (and on resume)
+* ``config_changes.jsonl``: the settings changed on resume with ``--override-config``, each
+  with the iteration it was resumed at
+
+The lock, durable writes, commit and test hooks are ``zeroplay.runfolder``'s, shared with
+``zeroplay pg``'s run folders. The test hooks' points here: selfplay, training, gating, and
+saving:checkpoint / optimizer / samples / metrics / state / best / cleanup (and "saving",
+between the optimiser and the samples).
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import io
-import json
-import os
-import signal
-import threading
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -33,6 +34,7 @@ import torch
 from tqdm import tqdm
 
 from games import Game, get_game
+from zeroplay import runfolder
 from zeroplay.actors import ActorSettings, actor_summary, make_actors, merge_deliveries
 from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import MatchResult, play_match
@@ -42,80 +44,25 @@ from zeroplay.errors import UserError
 from zeroplay.evaluation import load_positions, raw_network_mistake_rate
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.replay import ReplayBuffer
-from zeroplay.runconfig import GatingConfig, RunConfig, TrainingConfig, from_toml, to_toml, validate
+from zeroplay.runconfig import (
+    GatingConfig,
+    RunConfig,
+    TrainingConfig,
+    default_config,
+    from_toml,
+    to_toml,
+    validate,
+)
+from zeroplay.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported for the tests
+from zeroplay.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
+from zeroplay.runfolder import RunFolderError
+from zeroplay.runfolder import folder_lock as folder_lock  # re-exported for the commands
+from zeroplay.runfolder import reached as _reached
 from zeroplay.training import held_out_losses, make_optimizer, train
 
 
-class RunError(UserError):
+class RunError(RunFolderError):
     """A run folder that cannot be started or resumed (reported in one line)."""
-
-
-# Test hooks, "POINT:ITERATION" (e.g. "training:2", "saving:state:2"): at that point the
-# run sends itself SIGINT (INTERRUPT_AT), or dies at once as under kill -9 (CRASH_AT), so
-# interruption tests do not depend on timing. The points: selfplay, training, gating, and
-# saving:checkpoint / optimizer / samples / metrics / state / best / cleanup (and "saving",
-# between the optimiser and the samples).
-INTERRUPT_AT_ENV = "ZEROPLAY_INTERRUPT_AT"
-CRASH_AT_ENV = "ZEROPLAY_CRASH_AT"
-
-
-def _reached(point: str, iteration: int) -> None:
-    here = f"{point}:{iteration}"
-    if os.environ.get(INTERRUPT_AT_ENV) == here:
-        os.kill(os.getpid(), signal.SIGINT)
-    if os.environ.get(CRASH_AT_ENV) == here:
-        os._exit(137)  # no cleanup, no flush: what kill -9 leaves
-
-
-@contextlib.contextmanager
-def _interrupts_deferred():
-    """Hold Ctrl-C and SIGTERM until the block ends, then stop: the files of an iteration are
-    written as a whole or not at all (a kill -9 can still cut in; see state.json)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    received: list[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: received.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    if received:
-        raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def folder_lock(folder: Path):
-    """Hold the run folder for one command: a second ``selfplay`` on the same folder stops
-    with one line instead of interleaving its commits with ours (the lock goes with the
-    process, kill -9 included)."""
-    handle = os.open(folder, os.O_RDONLY)
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RunError(f"{folder} is in use by another zeroplay selfplay; wait for it, "
-                           "or stop it (Ctrl-C) first") from None
-        yield
-    finally:
-        os.close(handle)
-
-
-def _without_negative_zero(value):
-    """``value`` with every -0.0 made 0.0 (adding +0.0 does that and nothing else)."""
-    if isinstance(value, float):
-        return value + 0.0
-    if isinstance(value, dict):
-        return {key: _without_negative_zero(v) for key, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_without_negative_zero(v) for v in value]
-    return value
-
-
-def _write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, lambda handle: handle.write(text.encode()))
 
 
 def gating_agent(game: Game, net: PolicyValueNet, simulations: int, seed: int,
@@ -174,27 +121,42 @@ class Run:
         self.actor_settings = actors or ActorSettings()
         self._actors = None  # started with the first iteration (zeroplay.actors)
         self._published: int | None = None  # the generation the actors play with
+        # The run's wall time: what earlier sessions committed plus this one's since it
+        # began opening the folder, loading and commits included.
+        self._opened = time.perf_counter()
+        self._wall_at_open = 0.0
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, game: str, config: RunConfig | None, device: torch.device,
              quiet: bool = False, init: Path | None = None, precision: str = "auto",
-             actors: ActorSettings | None = None) -> Run:
-        """Resume the run in ``folder``, or start one there (from the weights of the
-        checkpoint ``init`` when given, whose architecture then replaces the configured).
-        ``actors`` says where self-play runs (default: in this process); ``close`` stops
-        them."""
+             actors: ActorSettings | None = None, override_config: bool = False) -> Run:
+        """Resume the run in ``folder``, or start one there with ``config`` (default: the
+        game's), from the weights of the checkpoint ``init`` when given, whose architecture
+        then replaces the configured. A resumed run keeps its recorded configuration: a
+        ``config`` that differs from it is refused, or with ``override_config`` applied and
+        recorded (``zeroplay.runfolder.check_resumed_config``). ``actors`` says where
+        self-play runs (default: in this process); ``close`` stops them."""
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise RunError(f"{folder} is a file, not a run folder")
         config_path = folder / "config.toml"
         if config_path.exists():
             stored = from_toml(config_path.read_text(), game)
+            if config is not None:
+                if init is not None:  # the run's network came from it, not from config
+                    config = replace(config, network=stored.network)
+                done = int((runfolder.read_state(folder) or {}).get("iteration", 0))
+                stored = runfolder.check_resumed_config(folder, stored, validate(config),
+                                                        override_config, done, to_toml,
+                                                        error=RunError)
             run = cls(folder, stored, device, quiet, precision, actors)
             run._resume()
             return run
         if folder.exists() and any(folder.iterdir()):
             raise RunError(f"{folder} is not empty and holds no run (no config.toml)")
+        if config is None:
+            config = default_config(game)
         start_net = None
         if init is not None:
             start_net, _ = load_checkpoint(init, get_game(game))
@@ -205,22 +167,23 @@ class Run:
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
             run._publish_best(0)
-        _write_text(config_path, to_toml(config))
+        runfolder.write_text(config_path, to_toml(config))
         return run
 
     def _resume(self) -> None:
         """Read what ``state.json`` commits to, and nothing newer."""
-        state_path = self.folder / "state.json"
-        if not state_path.exists():
+        stored = runfolder.read_state(self.folder)
+        if stored is None:
             return  # interrupted before the first iteration finished: start afresh
-        stored = json.loads(state_path.read_text())
         # A run from before versioned files: one optimizer.pt, no wall time.
         self.state = {**self.state, "optimizer": "optimizer.pt", **stored}
+        self._wall_at_open = float(self.state["wall_seconds"])
+        # Training on with a fresh optimiser would silently be another run.
+        if self.state["optimizer"]:
+            runfolder.require_file(self.folder, self.state["optimizer"], "the optimiser state",
+                                   RunError)
         done = self.state["iteration"]
-        metrics_path = self.folder / "metrics.jsonl"
-        if metrics_path.exists():
-            lines = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
-            self.metrics = [m for m in lines if m["iteration"] <= done]
+        self.metrics = runfolder.read_jsonl(self.folder / "metrics.jsonl", up_to=done)
         if "replay" in self.state:
             self.buffer.load(self.folder, self.state["replay"])
         elif (self.folder / "replay.npz").exists():
@@ -249,11 +212,10 @@ class Run:
     def _publish_best(self, generation: int) -> None:
         """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here),
         unless it already is that copy."""
-        data = self._checkpoint(generation).read_bytes()
-        best = self.folder / "best.pt"
-        if best.exists() and best.stat().st_size == len(data) and best.read_bytes() == data:
-            return
-        atomic_write_bytes(best, lambda handle: handle.write(data))
+        runfolder.copy_file(self._checkpoint(generation), self.folder / "best.pt")
+
+    def _wall_seconds(self) -> float:
+        return self._wall_at_open + time.perf_counter() - self._opened
 
     def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
         if self.iteration == 0 and not self._checkpoint(0).exists():
@@ -328,11 +290,12 @@ class Run:
             "elo": new_elo,
             "seconds": {"selfplay": play_stats.seconds, "training": train_seconds,
                         "arena": arena_seconds, "total": seconds},
-            # The run's own time so far (resumes add up; time stopped is not counted): the
-            # x axis of strength against minutes.
-            "wall_seconds": self.state["wall_seconds"] + seconds,
+            # The run's own time so far, up to this commit (resumes add up, loading and
+            # commits included; time stopped is not counted): the x axis of strength
+            # against minutes.
+            "wall_seconds": self._wall_seconds(),
         }
-        with _interrupts_deferred():
+        with runfolder.interrupts_deferred():
             self._commit(record, latest, optimizer, elo)
         return record
 
@@ -474,14 +437,13 @@ class Run:
         self.buffer.save(self.folder)
         _reached("saving:metrics", iteration)
         metrics = [*self.metrics, record]
-        _write_text(self.folder / "metrics.jsonl",
-                    "".join(json.dumps(_without_negative_zero(m)) + "\n" for m in metrics))
+        runfolder.write_jsonl(self.folder / "metrics.jsonl", metrics)
         _reached("saving:state", iteration)
         state = {"iteration": iteration, "best_generation": record["best_generation"],
                  "training_step": record["training_steps"], "elo": elo,
                  "optimizer": optimizer_name, "replay": self.buffer.state(),
                  "wall_seconds": record["wall_seconds"]}
-        _write_text(self.folder / "state.json", json.dumps(state, indent=1))
+        runfolder.commit(self.folder, state)
         self.state, self.metrics = state, metrics
         _reached("saving:best", iteration)
         self._after_commit()
@@ -501,8 +463,7 @@ class Run:
             legacy = self.folder / "replay.npz"
             if legacy.exists():
                 legacy.unlink()
-        for path in [*self.folder.glob(".*.tmp*"), *self.folder.glob("samples/.*.tmp*")]:
-            path.unlink()
+        runfolder.remove_temporary_files(self.folder)
 
     def run(self, iterations: int) -> None:
         """Iterate until the run has ``iterations``, one summary line after each."""
@@ -513,12 +474,6 @@ class Run:
             elapsed = time.perf_counter() - started
             eta = elapsed / (self.iteration - first) * (iterations - self.iteration)
             self._log(summary_line(record, iterations, elapsed, eta))
-
-
-def _duration(seconds: float) -> str:
-    minutes, seconds = divmod(round(seconds), 60)
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{seconds:02d}s"
 
 
 def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
@@ -546,5 +501,5 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
     truth = record.get("ground_truth")
     if truth:
         parts.append(f"optimal {1 - truth['mistake_rate']:.1%}")
-    parts.append(f"{_duration(elapsed)} ETA {_duration(eta)}")
+    parts.append(f"{runfolder.duration(elapsed)} ETA {runfolder.duration(eta)}")
     return "  ".join(parts)

@@ -49,10 +49,22 @@ def run(args: argparse.Namespace) -> int:
     if not args.run:
         raise UserError("--game needs --run DIR, the run folder")
     from zeroplay.pg.run import PGRun
+    from zeroplay.runfolder import folder_lock
 
     folder = Path(args.run)
-    session = PGRun.open(folder, args.algo, args.game, settings_from_args(args),
-                         quiet=args.quiet)
+    settings = settings_from_args(args)
+    if args.override_config and not settings:
+        raise UserError("--override-config needs the settings to apply (--config, --set, "
+                        "--seed or --baseline)")
+    # Held before anything is read or written (a new run's folder is made for it), so that
+    # two commands never both write one folder.
+    with folder_lock(folder, "pg"):
+        session = PGRun.open(folder, args.algo, args.game, settings, quiet=args.quiet,
+                             override_config=args.override_config)
+        return _train(session, args, folder)
+
+
+def _train(session, args: argparse.Namespace, folder: Path) -> int:
     target = args.iterations or session.target
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import signal
 import sys
@@ -13,8 +12,9 @@ from typing import TYPE_CHECKING
 from zeroplay.actors import ActorSettings
 from zeroplay.errors import UserError
 from zeroplay.network import pick_device
-from zeroplay.run import Run, folder_lock
-from zeroplay.runconfig import default_config, load_config_file
+from zeroplay.run import Run
+from zeroplay.runconfig import load_config_file
+from zeroplay.runfolder import folder_lock
 
 if TYPE_CHECKING:
     import torch
@@ -88,21 +88,20 @@ def _where(actors: ActorSettings) -> str:
 
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.run)
-    config = load_config_file(Path(args.config), args.game) if args.config else (
-        default_config(args.game)
-    )
+    # None without --config: a new run takes the game's defaults, a resumed one its own.
+    config = load_config_file(Path(args.config), args.game) if args.config else None
+    if config is None and args.override_config:
+        raise UserError("--override-config needs --config FILE, the configuration to apply")
     device = pick_device(args.device)
     init = Path(args.init) if args.init else None
     actors = actor_settings(args)
     _share_cores(actors)
-    existed = folder.is_dir()
-    with contextlib.ExitStack() as held:
-        if existed:  # resuming (or refused): hold it before reading its state
-            held.enter_context(folder_lock(folder))
+    # Held before anything is read or written (a new run's folder is made for it), so that
+    # two commands never both write one folder.
+    with folder_lock(folder, "selfplay"):
         session = Run.open(folder, args.game, config, device, quiet=args.quiet, init=init,
-                           precision=args.precision, actors=actors)
-        if not existed:  # a new run: its folder exists now
-            held.enter_context(folder_lock(folder))
+                           precision=args.precision, actors=actors,
+                           override_config=args.override_config)
         return _train(session, args, folder, init, device, actors)
 
 

@@ -1,17 +1,23 @@
-"""A policy-gradient run in a folder, with the conventions of ``zeroplay selfplay``'s:
-resumable, every file written to a temporary name and renamed, Ctrl-C deferred while an
-iteration's files are written.
+"""A policy-gradient run in a folder, with the run folder of ``zeroplay selfplay``
+(``zeroplay.runfolder``): resumable, one command at a time, every file written to a
+temporary name and renamed, Ctrl-C deferred while a save's files are written, and
+``state.json`` the single commit point.
 
-Files in the run folder:
+Files in the run folder (NNNN: the iteration of the save that wrote it):
 
 * ``config.toml``: the run configuration (``zeroplay.pg.config.PGConfig``)
-* ``latest.pt``: the learner at the last save; ``best.pt``: the best evaluated network so
-  far (tic-tac-toe: by optimal-move rate; else by score against random; less the share of
-  games lost to random), the one to use
+* ``latest_NNNN.pt``, ``optimizer_NNNN.pt``: the learner and its optimiser state at a save
+  (a resumed run trains on seamlessly); ``best_NNNN.pt``: the best evaluated network so far
+  (tic-tac-toe: by optimal-move rate; else by score against random; less the share of
+  games lost to random)
+* ``latest.pt``, ``best.pt``: copies of the committed ones, refreshed after each commit (and
+  on resume); ``best.pt`` is the one to use
 * ``gen_NNNN.pt``: the snapshots that joined the opponent pool (``gen_0000``: the start)
-* ``optimizer.pt``: the optimiser state, so a resumed run trains on seamlessly
 * ``metrics.jsonl``: one JSON object per update (iteration)
-* ``state.json``: written last at each save, the commit point a resumed run starts from
+* ``config_changes.jsonl``: the settings changed on resume with ``--override-config``
+* ``state.json``: written last at each save, the commit point: it names the files above, and
+  a resumed run reads only what it names (newer files, from a save that never committed,
+  are removed)
 
 An iteration is one update; the run saves (and evaluates) every ``evaluation.every``
 iterations, so an interrupted run resumes from the last save.
@@ -21,7 +27,6 @@ from __future__ import annotations
 
 import copy
 import io
-import json
 import time
 from pathlib import Path
 
@@ -30,24 +35,18 @@ import torch
 from tqdm import tqdm
 
 from games import Game, get_game
+from zeroplay import runfolder
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
-from zeroplay.errors import UserError
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import algorithms
 from zeroplay.pg.config import PGConfig, apply_settings, default_config, from_toml, to_toml
 from zeroplay.pg.config import validate as validate_config
 from zeroplay.pg.evaluation import PolicyEvaluation, strength_key
 from zeroplay.pg.rollouts import play_against_pool
-from zeroplay.run import (
-    _duration,
-    _interrupts_deferred,
-    _reached,
-    _without_negative_zero,
-    _write_text,
-)
+from zeroplay.runfolder import RunFolderError, reached
 
 
-class PGRunError(UserError):
+class PGRunError(RunFolderError):
     """A run folder that cannot be started or resumed (reported in one line)."""
 
 
@@ -58,24 +57,30 @@ class PGRun:
         self.game: Game = get_game(config.game)
         self.quiet = quiet
         self.state: dict = {"iteration": 0, "pool": [0], "best_iteration": None,
-                            "best_key": None, "seconds": 0.0}
+                            "best_key": None, "seconds": 0.0, "latest": None,
+                            "optimizer": None, "best": None}
         self.metrics: list[dict] = []
         self.net: PolicyValueNet | None = None
         self.optimizer: torch.optim.Optimizer | None = None
         self.pool: list[PolicyValueNet] = []
         self.evaluation = PolicyEvaluation(self.game, config.evaluation, config.seed)
         self.actors = None  # a3c's actor processes while they run
-        self._session_start = time.perf_counter()
+        # The run's time: what earlier sessions committed plus this one's since it began
+        # opening the folder, loading and saves included.
+        self._opened = time.perf_counter()
         self._seconds_at_start = 0.0
+        self._session_start = self._opened  # of run(), for its ETA
         self.saved_iteration = 0  # what state.json holds: where a resumed run starts
         self._goal = config.iterations  # the iteration run() goes to: evaluated and saved
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, algo: str, game: str, settings: dict | None = None,
-             quiet: bool = False) -> PGRun:
+             quiet: bool = False, override_config: bool = False) -> PGRun:
         """Resume the run in ``folder`` or start one there with ``algo``'s defaults under
-        ``settings`` (TOML-shaped; only for a new run)."""
+        ``settings`` (TOML-shaped). A resumed run keeps its recorded configuration: settings
+        that give another are refused, or with ``override_config`` applied and recorded
+        (``zeroplay.runfolder.check_resumed_config``)."""
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise PGRunError(f"{folder} is a file, not a run folder")
@@ -85,9 +90,12 @@ class PGRun:
             if stored.algo != algo or stored.game != game:
                 raise PGRunError(f"{folder} holds a {stored.algo} run on {stored.game}, not "
                                  f"{algo} on {game}")
-            if settings:
-                raise PGRunError(f"{folder} already holds a run: settings (--set, --config, "
-                                 "--baseline, --seed) only apply to a new run")
+            if settings:  # the configuration these settings would start a run with
+                given = validate_config(apply_settings(default_config(algo, game), settings,
+                                                       "settings"))
+                done = int((runfolder.read_state(folder) or {}).get("iteration", 0))
+                stored = runfolder.check_resumed_config(folder, stored, given, override_config,
+                                                        done, to_toml, error=PGRunError)
             run = cls(folder, stored, quiet)
             run._resume()
             return run
@@ -102,28 +110,32 @@ class PGRun:
         save_checkpoint(run._generation(0), run.net, 0, 0)
         run.pool = [copy.deepcopy(run.net)]
         run.optimizer = algorithms.make_optimizer(run.net, config)
-        _write_text(config_path, to_toml(config))
+        runfolder.write_text(config_path, to_toml(config))
         return run
 
     def _resume(self) -> None:
-        state_path = self.folder / "state.json"
-        if state_path.exists():
-            self.state = json.loads(state_path.read_text())
+        """Read what ``state.json`` commits to, and nothing newer."""
+        stored = runfolder.read_state(self.folder)
+        if stored is not None:
+            # A run from before versioned files: latest.pt and optimizer.pt, best.pt alone.
+            self.state = {**self.state, "latest": "latest.pt", "optimizer": "optimizer.pt",
+                          "best": None, **stored}
         done = self.iteration
-        latest = self.folder / ("latest.pt" if done else "gen_0000.pt")
+        latest = (runfolder.require_file(self.folder, self.state["latest"], "the learner",
+                                         PGRunError) if done else self._generation(0))
         self.net, _ = load_checkpoint(latest, self.game)
         self.pool = [load_checkpoint(self._generation(g), self.game)[0]
                      for g in self.state["pool"]]
         self.optimizer = algorithms.make_optimizer(self.net, self.config)
-        if done and (self.folder / "optimizer.pt").exists():
-            self.optimizer.load_state_dict(torch.load(self.folder / "optimizer.pt",
-                                                      weights_only=True))
-        metrics_path = self.folder / "metrics.jsonl"
-        if metrics_path.exists():
-            lines = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
-            self.metrics = [m for m in lines if m["iteration"] <= done]
+        if done:  # training on with a fresh optimiser would silently be another run
+            path = runfolder.require_file(self.folder, self.state["optimizer"],
+                                          "the optimiser state", PGRunError)
+            self.optimizer.load_state_dict(torch.load(path, weights_only=True))
+        self.metrics = runfolder.read_jsonl(self.folder / "metrics.jsonl", up_to=done)
         self._seconds_at_start = float(self.state.get("seconds", 0.0))
         self.saved_iteration = done
+        if stored is not None:
+            self._after_commit()  # a crash after the last commit may have left these undone
 
     @property
     def iteration(self) -> int:
@@ -141,8 +153,8 @@ class PGRun:
         return self.folder / f"gen_{iteration:04d}.pt"
 
     def _elapsed(self) -> float:
-        """Seconds of training in this run, over all sessions."""
-        return self._seconds_at_start + time.perf_counter() - self._session_start
+        """Seconds of this run, over all sessions (loading and saves included)."""
+        return self._seconds_at_start + time.perf_counter() - self._opened
 
     # ---- one iteration --------------------------------------------------------------------
     def step(self) -> dict:
@@ -197,7 +209,11 @@ class PGRun:
         return self.actors
 
     def _save(self, record: dict) -> None:
-        """The learner, optimiser, best network and metrics; state.json last."""
+        """The learner, optimiser and best network under this save's own names (no committed
+        file is overwritten), the metrics, then state.json naming them: the commit. A crash
+        before it leaves the last save as it was; after it, the resumed run redoes what
+        follows (``_after_commit``). Test hooks (``zeroplay.runfolder.reached``):
+        saving:network / saving / best / optimizer / metrics / state / publish / cleanup."""
         iteration = record["iteration"]
         key = strength_key(record["evaluation"])
         best = self.state.get("best_key")
@@ -205,21 +221,45 @@ class PGRun:
                                                    and record.get("stage") == "value")
         optimizer_bytes = io.BytesIO()
         torch.save(self.optimizer.state_dict(), optimizer_bytes)
-        with _interrupts_deferred():
-            save_checkpoint(self.folder / "latest.pt", self.net, iteration, iteration,
+        state = {**self.state, "latest": f"latest_{iteration:04d}.pt",
+                 "optimizer": f"optimizer_{iteration:04d}.pt", "seconds": record["elapsed"]}
+        with runfolder.interrupts_deferred():
+            reached("saving:network", iteration)
+            save_checkpoint(self.folder / state["latest"], self.net, iteration, iteration,
                             extra={"algo": self.config.algo})
-            _reached("saving", iteration)  # the test hook of zeroplay.run
+            reached("saving", iteration)  # the point of the SIGINT test
+            reached("saving:best", iteration)
             if improved:
-                save_checkpoint(self.folder / "best.pt", self.net, iteration, iteration,
+                state.update(best=f"best_{iteration:04d}.pt", best_iteration=iteration,
+                             best_key=key)
+                save_checkpoint(self.folder / state["best"], self.net, iteration, iteration,
                                 extra={"algo": self.config.algo, "strength": key})
-                self.state["best_iteration"], self.state["best_key"] = iteration, key
-            atomic_write_bytes(self.folder / "optimizer.pt",
+            reached("saving:optimizer", iteration)
+            atomic_write_bytes(self.folder / state["optimizer"],
                                lambda handle: handle.write(optimizer_bytes.getvalue()))
-            _write_text(self.folder / "metrics.jsonl", "".join(
-                json.dumps(_without_negative_zero(m)) + "\n" for m in self.metrics))
-            self.state["seconds"] = record["elapsed"]
-            _write_text(self.folder / "state.json", json.dumps(self.state, indent=1))
-            self.saved_iteration = iteration
+            reached("saving:metrics", iteration)
+            runfolder.write_jsonl(self.folder / "metrics.jsonl", self.metrics)
+            reached("saving:state", iteration)
+            runfolder.commit(self.folder, state)
+            self.state, self.saved_iteration = state, iteration
+            reached("saving:publish", iteration)
+            self._after_commit()
+
+    def _after_commit(self) -> None:
+        """What follows from the committed state: ``latest.pt`` and ``best.pt`` copies of
+        the files it names, and no file it no longer names (older saves, those of a save
+        that never committed, the pre-versioning ``optimizer.pt``, temporary files)."""
+        state = self.state
+        runfolder.copy_file(self.folder / state["latest"], self.folder / "latest.pt")
+        if state["best"]:  # else (a run from before versioned files) best.pt is the best
+            runfolder.copy_file(self.folder / state["best"], self.folder / "best.pt")
+        reached("saving:cleanup", self.iteration)
+        keep = {state["latest"], state["optimizer"], state["best"]}
+        for pattern in ("latest_*.pt", "best_*.pt", "optimizer*.pt"):
+            for path in self.folder.glob(pattern):
+                if path.name not in keep:
+                    path.unlink()
+        runfolder.remove_temporary_files(self.folder)
 
     def run(self, iterations: int | None = None, minutes: float | None = None) -> None:
         """Iterate up to ``iterations`` (default: the configuration's), or until ``minutes``
@@ -231,7 +271,6 @@ class PGRun:
         first = self.iteration
         deadline = None if minutes is None else time.perf_counter() + 60.0 * minutes
         self._session_start = time.perf_counter()
-        self._seconds_at_start = float(self.state.get("seconds", 0.0))
         try:
             with tqdm(total=target, initial=first, desc=f"{self.config.algo}", unit="update",
                       leave=False, disable=self.quiet or None, dynamic_ncols=True) as bar:
@@ -269,5 +308,5 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
             parts.append(f"{name} {match['wins']}-{match['draws']}-{match['losses']}")
     if "optimal_rate" in evaluation:
         parts.append(f"optimal {evaluation['optimal_rate']:.1%}")
-    parts.append(f"{_duration(elapsed)} ETA {_duration(eta)}")
+    parts.append(f"{runfolder.duration(elapsed)} ETA {runfolder.duration(eta)}")
     return "  ".join(parts)
