@@ -8,7 +8,12 @@ from __future__ import annotations
 
 from numba import njit
 
-from games import connect4, tictactoe
+from games import compiled_cache, make_dispatch
+
+make_dispatch.check_current()  # one line, not a traceback, when the registry changed since
+compiled_cache.follow_sources()  # these kernels and their callers follow the games' sources
+
+from games import connect4, tictactoe  # noqa: E402
 
 
 @njit(cache=True)
@@ -18,7 +23,7 @@ def legal_mask(game_id, state, out):
         return tictactoe.legal_mask(state, out)
     if game_id == connect4.GAME_ID:
         return connect4.legal_mask(state, out)
-    raise ValueError("unknown game id")
+    raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
 @njit(cache=True)
@@ -28,7 +33,7 @@ def is_legal(game_id, state, action):
         return tictactoe.is_legal(state, action)
     if game_id == connect4.GAME_ID:
         return connect4.is_legal(state, action)
-    raise ValueError("unknown game id")
+    raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
 @njit(cache=True)
@@ -40,7 +45,7 @@ def apply_action(game_id, state, action):
     if game_id == connect4.GAME_ID:
         connect4.apply_action(state, action)
         return
-    raise ValueError("unknown game id")
+    raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
 @njit(cache=True)
@@ -52,4 +57,4 @@ def encode(game_id, state, planes):
     if game_id == connect4.GAME_ID:
         connect4.encode(state, planes)
         return
-    raise ValueError("unknown game id")
+    raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")

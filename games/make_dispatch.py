@@ -3,7 +3,8 @@
 Numba cannot cache a kernel that takes jitted functions as arguments (see the project
 notes), so compiled callers pass ``game.game_id`` and ``dispatch`` branches to each game's
 own inlined rules. The branches are generated, so adding a game needs no edit here;
-``--check`` exits 1 when the file is stale (the tests run it).
+``--check`` exits 1 when the file is stale (the tests run it), and importing a stale
+``games.dispatch`` raises ``StaleDispatchError`` saying to run this.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 from pathlib import Path
 
 from games.registry import GAME_MODULES
+from zeroplay.errors import UserError
 
 TARGET = Path(__file__).with_name("dispatch.py")
 
@@ -25,6 +27,11 @@ An unknown id raises (it never falls through to another game's rules).
 from __future__ import annotations
 
 from numba import njit
+
+from games import compiled_cache, make_dispatch
+
+make_dispatch.check_current()  # one line, not a traceback, when the registry changed since
+compiled_cache.follow_sources()  # these kernels and their callers follow the games' sources
 
 '''
 
@@ -42,8 +49,18 @@ ENTRY_POINTS = (
 )
 
 
+UNKNOWN_ID = "unknown game id (none of the games games/dispatch.py was generated for)"
+
+
+class StaleDispatchError(UserError):
+    """``games/dispatch.py`` is not what ``games/registry.py`` makes: a game was added or
+    removed (or this generator changed) and the file was not written again."""
+
+
 def source(modules: tuple[str, ...] = GAME_MODULES) -> str:
-    lines = [HEADER.rstrip("\n"), "", f"from games import {', '.join(sorted(modules))}", ""]
+    # The games are imported after the check, so that a game since removed is reported by it.
+    imports = f"from games import {', '.join(sorted(modules))}  # noqa: E402"
+    lines = [HEADER.rstrip("\n"), "", imports, ""]
     for name, args, doc, returns in ENTRY_POINTS:
         lines += ["", "@njit(cache=True)", f"def {name}(game_id, {args}):", f'    """{doc}"""']
         for module in modules:
@@ -52,8 +69,25 @@ def source(modules: tuple[str, ...] = GAME_MODULES) -> str:
                       f"        {'return ' if returns else ''}{call}"]
             if not returns:
                 lines.append("        return")
-        lines += ['    raise ValueError("unknown game id")', ""]
+        lines += [f'    raise ValueError("{UNKNOWN_ID}")', ""]
     return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def stale_reason(current: str, modules: tuple[str, ...] = GAME_MODULES) -> str | None:
+    """Why ``current`` (the text of games/dispatch.py) is not what ``modules`` make, or None."""
+    if current == source(modules):
+        return None
+    missing = [m for m in modules if f"if game_id == {m}.GAME_ID:" not in current]
+    what = f"has no rules for {', '.join(missing)}" if missing else "is out of date"
+    return (f"games/dispatch.py {what} (games/registry.py lists {', '.join(modules)}): "
+            "run python -m games.make_dispatch")
+
+
+def check_current() -> None:
+    """Raise ``StaleDispatchError`` unless games/dispatch.py is what the registry makes."""
+    reason = stale_reason(TARGET.read_text() if TARGET.exists() else "")
+    if reason is not None:
+        raise StaleDispatchError(reason)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,8 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     wanted = source()
     current = TARGET.read_text() if TARGET.exists() else ""
     if args.check:
-        if current != wanted:
-            print(f"{TARGET} is stale: run python -m games.make_dispatch", file=sys.stderr)
+        reason = stale_reason(current)
+        if reason is not None:
+            print(reason, file=sys.stderr)
             return 1
         return 0
     if current != wanted:

@@ -1,0 +1,113 @@
+"""Compiled code that follows the sources it was built from.
+
+numba's cache checks only the file that defines a kernel: a cached ``search.run_compiled``
+keeps the game rules it inlined when it was compiled, so after ``games/<game>.py`` or the
+generated ``games/dispatch.py`` changes (a rule edited, a game added) the search would play
+the old rules, or fail with "unknown game id". Here the kernels of ``DEPENDENT_MODULES``
+(those that call game rules, directly or through each other) get a cache stamp over every
+source in ``stamped_files()``: any edit there makes numba discard those kernels' cached
+entries and compile them again, overwriting the old files (the cache does not grow). While
+nothing changes, a new process loads them from the cache as before.
+
+``games/dispatch.py`` calls ``follow_sources()`` before its kernels are defined, and every
+dependent module imports it before defining its own, so each process stamps the same kernels.
+A ``NUMBA_CACHE_LOCATOR_CLASSES`` set by the user replaces numba's locators, this one too.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.util
+import os
+from typing import Any
+
+from games.registry import GAME_MODULES
+
+# Modules with cached kernels that call game rules (directly or through each other).
+DEPENDENT_MODULES = ("games.dispatch", "zeroplay.rollout", "zeroplay.tree", "zeroplay.search",
+                     "zeroplay.gumbel")
+# What those kernels are built from besides the registered games' modules: their own files
+# and what they inline (the state layout, the random numbers).
+SOURCE_MODULES = ("games.base", "games.registry", *DEPENDENT_MODULES, "zeroplay.rng")
+
+
+def _module_file(name: str) -> str | None:
+    spec = importlib.util.find_spec(name)  # finds the file without running the module
+    return os.path.realpath(spec.origin) if spec is not None and spec.origin else None
+
+
+def stamped_files() -> list[str]:
+    """The source files whose contents the dependent kernels' cache entries are stamped with:
+    ``SOURCE_MODULES`` and every game module in ``games/registry.py``."""
+    names = [*SOURCE_MODULES, *(f"games.{game}" for game in GAME_MODULES)]
+    return sorted({path for path in map(_module_file, names) if path is not None})
+
+
+@functools.cache
+def sources_stamp() -> str:
+    """A hash of the names and contents of ``stamped_files()`` (read once a process)."""
+    digest = hashlib.sha256()
+    for path in stamped_files():
+        with open(path, "rb") as source:
+            content = source.read()
+        digest.update(f"{os.path.basename(path)}\0{len(content)}\0".encode())
+        digest.update(content)
+    return digest.hexdigest()
+
+
+@functools.cache
+def dependent_files() -> frozenset[str]:
+    return frozenset(path for path in map(_module_file, DEPENDENT_MODULES) if path is not None)
+
+
+def _numba_locator_classes() -> list:
+    """numba's list of cache locators, tried in order for each cached function (the class
+    that holds it was renamed in numba 0.62)."""
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    return impl._locator_classes
+
+
+class SourcesStampLocator:
+    """The locator numba would pick for a dependent kernel, with ``sources_stamp()`` added to
+    the source stamp numba checks the kernel's cache index against."""
+
+    def __init__(self, inner: Any):
+        self._inner = inner
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> SourcesStampLocator | None:
+        if os.path.realpath(py_file) not in dependent_files():
+            return None  # numba's own locators handle it
+        for other in _numba_locator_classes():
+            if other is not cls:
+                inner = other.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner)
+        return None
+
+    def get_source_stamp(self) -> Any:
+        return (self._inner.get_source_stamp(), sources_stamp())
+
+    def get_cache_path(self) -> str:
+        return self._inner.get_cache_path()
+
+    def get_disambiguator(self) -> str:
+        return self._inner.get_disambiguator()
+
+    def ensure_cache_path(self) -> None:
+        self._inner.ensure_cache_path()
+
+    def __getattr__(self, name: str) -> Any:  # anything else numba asks of a locator
+        if name == "_inner":  # not set yet (a copy being built): no recursion
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+
+def follow_sources() -> None:
+    """Stamp the cache entries of the dependent kernels defined from now on (idempotent)."""
+    classes = _numba_locator_classes()
+    if SourcesStampLocator not in classes:
+        classes.insert(0, SourcesStampLocator)
