@@ -1,8 +1,8 @@
 """Self-play actors: who plays a run's games, and where.
 
 The learner (``zeroplay.run.Run``) owns the replay buffer, training, gating and the run
-folder. It asks its actors for each iteration's games (``collect``) and tells them of each
-new best network (``publish``). The actors:
+folder. It orders each iteration's games from its actors (``plan``), naming the network
+they are to be played with, and takes them when it needs them (``collect``). The actors:
 
 * ``InProcessActors``: the learner's own process plays the games between training phases:
   self-play and training alternate (the default; what the tests use).
@@ -11,26 +11,33 @@ new best network (``publish``). The actors:
 * ``RayActors`` (``zeroplay.ray_actors``): the same as Ray actors, on this machine or on a
   cluster (``--ray [ADDRESS]``).
 
-A remote actor plays batches of whole games and delivers a batch only when all its games
-have ended, so an actor that dies loses its batch in progress and nothing else; it is
-replaced, and the learner trains on what it has.
+Remote actors play an iteration's games as a fixed list of batches, each with its own seed
+and the network the learner named for that iteration, and a batch is delivered only when all
+its games have ended. Which actor plays a batch, and when, changes nothing in it, so a run is
+the same for a seed whatever the timing: the learner trains on exactly the batches of its
+iteration. An actor that dies, hangs past its deadline or sends something that is not a
+batch is killed and replaced, and its batch is played again from its seed (never lost,
+never counted twice).
 """
 
 from __future__ import annotations
 
+import bisect
 import contextlib
+import math
 import multiprocessing
 import os
-import queue
 import signal
+import sys
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from games import get_game
 from zeroplay.checkpoint import load_checkpoint
@@ -47,8 +54,24 @@ class ActorError(UserError):
 # Test hook, "SLOT:BATCH": the actor in that slot dies as under kill -9 once the first game
 # of that batch has ended (its finished games are then half a batch: never delivered).
 ACTOR_CRASH_AT_ENV = "ZEROPLAY_ACTOR_CRASH_AT"
+# Test hook, "SLOT:START:BATCH:KIND[,...]": instead of that batch, local actor START of that
+# slot (0: the first) sends bytes that do not unpickle ("bytes") or a message that is not a
+# batch ("type").
+ACTOR_GARBLE_AT_ENV = "ZEROPLAY_ACTOR_GARBLE_AT"
+# Test hook, "actor:SECONDS" (every local actor sleeps that long before each batch) or
+# "learner:SECONDS" (the learner, before it waits for an iteration's games): determinism
+# tests choose who is the bottleneck with it.
+ACTOR_DELAY_ENV = "ZEROPLAY_ACTOR_DELAY"
 # Replacements of actors that never delivered anything, in a row, before the run gives up.
 MAX_FRUITLESS_STARTS = 3
+# Without --actor-timeout, a batch's deadline is DEADLINE_FACTOR times the slowest batch
+# seen so far, at least MIN_DEADLINE_SECONDS; an actor's first batch gets STARTUP_SECONDS
+# more (a process start, torch's import, the search's compilation). Each time a batch's
+# actor is killed for missing it, its next deadline doubles, so a batch that is slow but
+# alive is not killed for ever.
+DEADLINE_FACTOR = 5.0
+MIN_DEADLINE_SECONDS = 60.0
+STARTUP_SECONDS = 120.0
 
 
 @dataclass(frozen=True)
@@ -62,10 +85,26 @@ class ActorSettings:
     threads: int = 1  # torch threads in each actor
     cpus: float = 1.0  # Ray: CPUs reserved for each actor
     gpus: float = 0.0  # Ray: GPUs reserved for each actor
+    timeout: float = 0.0  # seconds a batch may take before its actor is presumed hung (0: auto)
 
     @property
     def remote(self) -> bool:
         return self.workers > 0 or self.ray is not None
+
+
+@dataclass(frozen=True)
+class Batch:
+    """One batch of an iteration's games: its seed and network are fixed when the learner
+    plans the iteration, whoever plays it and however often."""
+
+    iteration: int
+    index: int
+    generation: int
+    seed: int
+
+    @property
+    def key(self) -> tuple[int, int]:
+        return (self.iteration, self.index)
 
 
 @dataclass
@@ -76,23 +115,30 @@ class Delivery:
     generation: int  # the network that played them
     samples: Samples
     stats: SelfPlayStats
+    iteration: int = 0  # the batch's iteration and index in it (remote actors)
+    index: int = 0
 
 
 @dataclass
 class ActorEvent:
-    """An actor that died and the one that took its slot."""
+    """An actor that died (or was killed: hung, garbled) and whether its slot was filled."""
 
     actor: int
     exitcode: int | None
     replaced: bool
+    reason: str | None = None  # remote self-play actors: exited, silent, garbled, lost
 
     def as_dict(self) -> dict:
-        return {"actor": self.actor, "exitcode": self.exitcode, "replaced": self.replaced}
+        event = {"actor": self.actor, "exitcode": self.exitcode, "replaced": self.replaced}
+        return event if self.reason is None else {**event, "reason": self.reason}
 
 
-def batch_seed(run_seed: int, slot: int, start: int, batch: int) -> int:
-    """A seed of its own for every batch of every actor ever started in a run."""
-    return int(np.random.SeedSequence([run_seed, slot, start, batch]).generate_state(1)[0])
+def batch_seed(run_seed: int, iteration: int, index: int) -> int:
+    """The seed of batch ``index`` of ``iteration``. (The sequence is the one that actor
+    ``index``'s batch ``iteration - 1`` drew when actors played freely, so a run whose
+    actors each delivered one batch an iteration plays the same games as then.)"""
+    sequence = np.random.SeedSequence([run_seed, index, 0, iteration - 1])
+    return int(sequence.generate_state(1)[0])
 
 
 def crash_point(slot: int, start: int, batch: int):
@@ -101,6 +147,20 @@ def crash_point(slot: int, start: int, batch: int):
     if start or os.environ.get(ACTOR_CRASH_AT_ENV) != f"{slot}:{batch}":
         return None
     return lambda: os._exit(137)  # no cleanup, no flush: what kill -9 leaves
+
+
+def _garble_point(slot: int, start: int, batch: int) -> str | None:
+    for spec in filter(None, os.environ.get(ACTOR_GARBLE_AT_ENV, "").split(",")):
+        where, _, kind = spec.rpartition(":")
+        if where == f"{slot}:{start}:{batch}":
+            return kind
+    return None
+
+
+def _delay(role: str) -> float:
+    spec = os.environ.get(ACTOR_DELAY_ENV, "")
+    who, _, seconds = spec.partition(":")
+    return float(seconds) if who == role else 0.0
 
 
 class SelfPlayWorker:
@@ -163,21 +223,22 @@ def actor_summary(deliveries: list[Delivery], iteration: int) -> list[dict]:
 
 class InProcessActors:
     """Self-play in the learner's process: an iteration's games are played when it asks for
-    them, with the best network (self-play and training alternate)."""
+    them, with the network planned for it (self-play and training alternate)."""
 
     remote = False
+    lag = 0  # iteration k's games are played with the best network after iteration k - 1
 
     def __init__(self, game_name: str, selfplay: SelfPlayConfig, device: torch.device,
                  precision: str):
         self.worker = SelfPlayWorker(game_name, selfplay, selfplay.games_per_iteration,
                                      str(device), precision, threads=torch.get_num_threads())
 
-    def publish(self, generation: int, checkpoint: Path) -> None:
+    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
         self.worker.set_network(generation, checkpoint)
 
-    def collect(self, games: int, seed: int, on_game_end=None) -> list[Delivery]:
+    def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
         generation, samples, stats = self.worker.play(seed, on_game_end)
-        return [Delivery(0, generation, samples, stats)]
+        return [Delivery(0, generation, samples, stats, iteration)]
 
     def take_events(self) -> list[ActorEvent]:
         return []
@@ -198,7 +259,8 @@ class ActorDeaths:
         self.fruitless = 0  # starts in a row that died before delivering anything
         self.lock = threading.Lock()
 
-    def died(self, slot: int, exitcode: int | None, delivered: bool) -> bool:
+    def died(self, slot: int, exitcode: int | None, delivered: bool,
+             reason: str | None = None) -> bool:
         """Record a death; True when the slot may be filled again."""
         with self.lock:
             self.fruitless = 0 if delivered else self.fruitless + 1
@@ -206,7 +268,7 @@ class ActorDeaths:
             if not replace_it and self.error is None:
                 self.error = (f"actors keep dying before delivering {self.delivery} (actor "
                               f"{slot}, exit code {exitcode}); see their messages above")
-            self.events.append(ActorEvent(slot, exitcode, replace_it))
+            self.events.append(ActorEvent(slot, exitcode, replace_it, reason))
             return replace_it
 
     def take_events(self) -> list[ActorEvent]:
@@ -216,62 +278,179 @@ class ActorDeaths:
 
 
 class _Collector(ActorDeaths):
-    """The learner's side of remote actors: a queue of deliveries filled in the background
-    while the learner trains, and the record of deaths and replacements."""
+    """The learner's side of remote actors: the batches planned and not yet played (in
+    order), those delivered, and the record of deaths and replacements. Batches are keyed by
+    (iteration, index): a second delivery of one, or one of an iteration already taken, is
+    dropped."""
 
-    def __init__(self):
+    def __init__(self, batch_games: int, batches: int, run_seed: int, timeout: float = 0.0):
         super().__init__()
-        self.deliveries: queue.Queue = queue.Queue()
+        self.batch_games = batch_games  # games in a batch
+        self.batches = batches  # batches in an iteration
+        self.run_seed = run_seed
+        self.timeout = timeout  # a fixed deadline for every batch (0: from the batches seen)
+        self.changed = threading.Condition(self.lock)
+        self.todo: list[Batch] = []  # sorted by key: the oldest iteration's first
+        self.planned: dict[int, int] = {}  # iteration -> its network, until collected
+        self.collected: set[int] = set()
+        self.done: dict[tuple[int, int], Delivery] = {}
+        self.misses: dict[tuple[int, int], int] = {}  # deadlines a batch's actors missed
+        self.slowest = 0.0  # seconds, dispatch to delivery, of the slowest batch so far
 
-    def collect(self, games: int, on_game_end=None) -> list[Delivery]:
-        """At least ``games`` games (whole batches, waiting for them), and every batch that
-        is ready besides: nothing played is thrown away."""
-        got: list[Delivery] = []
-        count = 0
-        while count < games or not self.deliveries.empty():
-            if self.error:
-                raise ActorError(self.error)
-            try:
-                delivery = self.deliveries.get(timeout=0.25 if count < games else 0)
-            except queue.Empty:
-                continue
-            got.append(delivery)
-            count += delivery.stats.games
-            if on_game_end:
-                for _ in range(delivery.stats.games):
+    def plan(self, iteration: int, generation: int) -> bool:
+        """Order an iteration's batches, played with ``generation`` (False: already done)."""
+        with self.changed:
+            if iteration in self.planned or iteration in self.collected:
+                return False
+            self.planned[iteration] = generation
+            for index in range(self.batches):
+                bisect.insort(self.todo, Batch(iteration, index, generation,
+                                               batch_seed(self.run_seed, iteration, index)),
+                              key=lambda batch: batch.key)
+            self.changed.notify_all()
+            return True
+
+    def take(self) -> Batch | None:
+        """The next batch to play, if any."""
+        with self.lock:
+            return self.todo.pop(0) if self.todo else None
+
+    def give_back(self, batch: Batch, missed_deadline: bool) -> None:
+        """A batch whose actor is gone: to be played again (first, in key order)."""
+        with self.lock:
+            if batch.key in self.done or batch.iteration not in self.planned:
+                return
+            if missed_deadline:
+                self.misses[batch.key] = self.misses.get(batch.key, 0) + 1
+            bisect.insort(self.todo, batch, key=lambda b: b.key)
+
+    def deadline(self, batch: Batch, fresh: bool) -> float:
+        """Seconds the actor given ``batch`` may take (``fresh``: its first batch)."""
+        with self.lock:
+            base = self.timeout or max(MIN_DEADLINE_SECONDS, DEADLINE_FACTOR * self.slowest)
+            return (base + (STARTUP_SECONDS if fresh else 0.0)) * 2 ** self.misses.get(
+                batch.key, 0)
+
+    def deliver(self, batch: Batch, delivery: Delivery, seconds: float) -> bool:
+        """Keep a played batch (False: it was not wanted, being had already)."""
+        with self.changed:
+            self.slowest = max(self.slowest, seconds)
+            if batch.key in self.done or batch.iteration not in self.planned:
+                return False
+            self.done[batch.key] = replace(delivery, iteration=batch.iteration,
+                                           index=batch.index)
+            self.changed.notify_all()
+            return True
+
+    def fail(self, message: str) -> None:
+        with self.changed:
+            self.error = self.error or message
+            self.changed.notify_all()
+
+    def generations(self) -> set[int]:
+        """The networks of the iterations planned and not yet collected."""
+        with self.lock:
+            return set(self.planned.values())
+
+    def collect(self, iteration: int, on_game_end=None) -> list[Delivery]:
+        """Exactly the iteration's batches, in order, waiting for them."""
+        keys = [(iteration, index) for index in range(self.batches)]
+        counted: set[tuple[int, int]] = set()
+        while True:
+            with self.changed:
+                if self.error:
+                    raise ActorError(self.error)
+                if iteration not in self.planned:
+                    raise ActorError(f"iteration {iteration}'s games were never ordered")
+                arrived = [key for key in keys if key in self.done and key not in counted]
+                if not arrived and len(counted) < len(keys):
+                    self.changed.wait(timeout=0.25)
+                    continue
+                if len(counted) + len(arrived) == len(keys):
+                    deliveries = [self.done.pop(key) for key in keys]
+                    del self.planned[iteration]
+                    self.collected.add(iteration)
+                    self.todo = [b for b in self.todo if b.iteration != iteration]
+                    for key in keys:
+                        self.misses.pop(key, None)
+                else:
+                    deliveries = None
+            if on_game_end:  # outside the lock: a progress bar
+                for _ in range(len(arrived) * self.batch_games):
                     on_game_end()
-        return got
+            counted.update(arrived)
+            if deliveries is not None:
+                return deliveries
 
 
 class RemoteActors:
-    """What local processes and Ray actors share: deliveries gathered in the background."""
+    """What local processes and Ray actors share: the plan of batches and their deliveries,
+    kept in the background, and the one line that reports each actor lost."""
 
     remote = True
+    # Iteration k's games are played with the best network after iteration k - 2, so that
+    # the actors play them while the learner trains iteration k - 1 (the overlap), and
+    # deterministically (the learner knows that network before it orders the games).
+    lag = 1
 
     def __init__(self, settings: ActorSettings, selfplay: SelfPlayConfig, count: int,
                  run_seed: int):
-        self.collector = _Collector()
         self.settings = settings
         self.run_seed = run_seed
         # games in one batch: by default the iteration's, shared out among the actors
         self.games = settings.games or -(-selfplay.games_per_iteration // count)
+        batches = -(-selfplay.games_per_iteration // self.games)
+        self.collector = _Collector(self.games, batches, run_seed, settings.timeout)
         self.starts: dict[int, int] = {}  # actors started in each slot so far
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
         self.closing = threading.Event()
 
-    def collect(self, games: int, seed: int, on_game_end=None) -> list[Delivery]:
-        """``seed`` is the in-process actors'; remote ones seed each batch their own way."""
-        return self.collector.collect(games, on_game_end)
+    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
+        """Order ``iteration``'s games, played with ``generation`` (whose checkpoint it is);
+        again for an iteration already ordered: nothing."""
+        with self.lock:
+            self._hold_network(generation, checkpoint)
+            if self.collector.plan(iteration, generation):
+                self._assign()
+
+    def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
+        """The games of an iteration ordered before (``seed`` is the in-process actors':
+        remote ones play each batch with its own)."""
+        time.sleep(_delay("learner"))
+        deliveries = self.collector.collect(iteration, on_game_end)
+        with self.lock:
+            self._drop_networks(self.collector.generations())
+        return deliveries
 
     def take_events(self) -> list[ActorEvent]:
         return self.collector.take_events()
 
+    def _lost(self, slot: int, exitcode: int | None, delivered: bool, reason: str,
+              why: str) -> bool:
+        """Record an actor lost and say so in one line; True when it is to be replaced."""
+        replaced = self.collector.died(slot, exitcode, delivered, reason)
+        tqdm.write(f"zeroplay: actor {slot} {why}; "
+                   + ("replaced, its batch to be played again" if replaced else "not replaced"),
+                   file=sys.stderr)
+        return replaced
 
-def _actor_process(conn: Connection, slot: int, start: int, run_seed: int, game_name: str,
+    # What the backends do: hold a generation's network, let go of those no longer
+    # planned, and give the next batches to idle actors (called with the lock held).
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        raise NotImplementedError
+
+    def _drop_networks(self, keep: set[int]) -> None:
+        raise NotImplementedError
+
+    def _assign(self) -> None:
+        raise NotImplementedError
+
+
+def _actor_process(conn: Connection, slot: int, start: int, game_name: str,
                    selfplay: SelfPlayConfig, games: int, device: str, precision: str,
                    threads: int) -> None:
-    """A local actor: take the newest network named on ``conn``, play a batch, send it,
-    again; stop on "stop" or when the learner is gone."""
+    """A local actor: play each batch ``conn`` names, with the network it names, and send
+    it back; stop on "stop" or when the learner is gone."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the learner's to handle
     try:
@@ -279,19 +458,25 @@ def _actor_process(conn: Connection, slot: int, start: int, run_seed: int, game_
     except Exception as error:  # a bad device, say: one line for the learner to report
         conn.send(("error", f"actor {slot} cannot start: {error}"))
         return
-    batch = 0
+    played = 0
+    delay = _delay("actor")
     try:
         while True:
-            while worker.net is None or conn.poll():
-                message = conn.recv()
-                if message[0] == "stop":
-                    return
-                _, generation, path = message
-                worker.set_network(generation, path)
-            seed = batch_seed(run_seed, slot, start, batch)
-            generation, samples, stats = worker.play(seed, crash_point(slot, start, batch))
-            conn.send(("games", generation, samples, stats))
-            batch += 1
+            message = conn.recv()
+            if message[0] == "stop":
+                return
+            _, iteration, index, generation, checkpoint, seed = message
+            worker.set_network(generation, checkpoint)
+            time.sleep(delay)
+            garble = _garble_point(slot, start, played)
+            if garble == "bytes":
+                conn.send_bytes(b"\x80\x05not a pickle")
+            elif garble == "type":
+                conn.send(("games", iteration, index, generation, "samples", "stats"))
+            else:
+                generation, samples, stats = worker.play(seed, crash_point(slot, start, played))
+                conn.send(("games", iteration, index, generation, samples, stats))
+            played += 1
     except (EOFError, BrokenPipeError, ConnectionResetError):
         return  # the learner has gone
 
@@ -299,10 +484,13 @@ def _actor_process(conn: Connection, slot: int, start: int, run_seed: int, game_
 @dataclass(eq=False)
 class _LocalActor:
     slot: int
-    start: int  # how many actors this slot had before (seeds differ across restarts)
+    start: int  # how many actors this slot had before
     process: multiprocessing.Process
     conn: Connection
     delivered: bool = False
+    batch: Batch | None = None  # the batch it is playing
+    sent: float = 0.0  # when it was given it (time.monotonic)
+    deadline: float = field(default=math.inf)
 
 
 class ProcessActors(RemoteActors):
@@ -315,7 +503,7 @@ class ProcessActors(RemoteActors):
         self.selfplay = selfplay
         self.precision = precision
         self.context = multiprocessing.get_context("spawn")
-        self.published: tuple[int, str] | None = None
+        self.checkpoints: dict[int, str] = {}  # generation -> its checkpoint's path
         self.actors: dict[int, _LocalActor] = {}
         for slot in range(workers):
             self._start(slot)
@@ -329,64 +517,110 @@ class ProcessActors(RemoteActors):
         ours, theirs = self.context.Pipe(duplex=True)
         process = self.context.Process(
             target=_actor_process, name=f"zeroplay-actor-{slot}", daemon=True,
-            args=(theirs, slot, start, self.run_seed, self.game.name, self.selfplay,
-                  self.games, self.settings.device, self.precision, self.settings.threads))
+            args=(theirs, slot, start, self.game.name, self.selfplay, self.games,
+                  self.settings.device, self.precision, self.settings.threads))
         process.start()
         theirs.close()
-        actor = _LocalActor(slot, start, process, ours)
-        if self.published is not None:
-            ours.send(("network", *self.published))
-        self.actors[slot] = actor
+        self.actors[slot] = _LocalActor(slot, start, process, ours)
 
-    def publish(self, generation: int, checkpoint: Path) -> None:
-        with self.lock:
-            self.published = (generation, str(checkpoint))
-            for actor in self.actors.values():
-                # One dying is replaced by the receiver, with this network.
-                with contextlib.suppress(BrokenPipeError, ConnectionResetError):
-                    actor.conn.send(("network", *self.published))
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        self.checkpoints[generation] = str(checkpoint)
+
+    def _drop_networks(self, keep: set[int]) -> None:
+        self.checkpoints = {g: path for g, path in self.checkpoints.items() if g in keep}
+
+    def _assign(self) -> None:
+        for actor in self.actors.values():
+            if actor.batch is not None:
+                continue
+            batch = self.collector.take()
+            if batch is None:
+                return
+            now = time.monotonic()
+            actor.batch, actor.sent = batch, now
+            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
+            # One that is dead: its sentinel says so, and its batch goes back then.
+            with contextlib.suppress(OSError):
+                actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
+                                 self.checkpoints[batch.generation], batch.seed))
 
     def _receive(self) -> None:
-        """Drain the actors' pipes into the queue, and replace the dead (a thread)."""
+        """Take the actors' batches, give them new ones, and replace the dead, the silent
+        and the garbled (a thread)."""
         while not self.closing.is_set():
             with self.lock:
                 by_handle = {}
                 for actor in self.actors.values():
                     by_handle[actor.conn] = actor
                     by_handle[actor.process.sentinel] = actor
-            ready = wait(list(by_handle), timeout=0.25)
-            dead = []
+            ready = wait(list(by_handle), timeout=0.25) if by_handle else []
+            if not by_handle:
+                time.sleep(0.25)
             for handle in ready:
                 actor = by_handle[handle]
-                if any(actor is d for d in dead):
-                    continue
+                if self.actors.get(actor.slot) is not actor:
+                    continue  # replaced already in this round
                 if handle is actor.conn:
-                    try:
-                        message = actor.conn.recv()
-                    except (EOFError, OSError):
-                        dead.append(actor)
-                        continue
-                    if message[0] == "games":
-                        _, generation, samples, stats = message
-                        actor.delivered = True
-                        self.collector.deliveries.put(
-                            Delivery(actor.slot, generation, samples, stats))
-                    elif message[0] == "error":
-                        self.collector.error = message[1]
+                    self._read(actor)
                 elif not actor.conn.poll():  # exited, with nothing left in its pipe
-                    dead.append(actor)
-            for actor in dead:
-                self._replace(actor)
+                    self._replace(actor, "exited", None)
+            now = time.monotonic()
+            with self.lock:
+                overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
+            for actor in overdue:
+                self._replace(actor, "silent", f"{actor.deadline - actor.sent:.0f} s")
+            with self.lock:
+                if not self.closing.is_set():
+                    self._assign()
 
-    def _replace(self, actor: _LocalActor) -> None:
-        actor.process.join(timeout=5)
+    def _read(self, actor: _LocalActor) -> None:
+        try:
+            message = actor.conn.recv()
+        except (EOFError, OSError):
+            self._replace(actor, "exited", None)
+            return
+        except Exception as error:  # bytes that are no pickle: nothing it says is trusted
+            self._replace(actor, "garbled", type(error).__name__)
+            return
+        batch = actor.batch
+        if (isinstance(message, tuple) and len(message) == 6 and message[0] == "games"
+                and batch is not None and message[1:3] == (batch.iteration, batch.index)
+                and isinstance(message[4], Samples) and isinstance(message[5], SelfPlayStats)):
+            _, _, _, generation, samples, stats = message
+            with self.lock:
+                actor.batch, actor.delivered = None, True
+                self.collector.deliver(batch, Delivery(actor.slot, generation, samples, stats),
+                                       time.monotonic() - actor.sent)
+                self._assign()
+        elif (isinstance(message, tuple) and len(message) == 2 and message[0] == "error"
+              and isinstance(message[1], str)):
+            self.collector.fail(message[1])
+        else:
+            self._replace(actor, "garbled", "not a batch of games")
+
+    def _replace(self, actor: _LocalActor, reason: str, detail: str | None) -> None:
+        """Kill an actor (SIGKILL: a stopped process too), give its batch back and start
+        another in its slot, unless the run is ending or actors keep dying."""
         with self.lock:
             if self.closing.is_set() or self.actors.get(actor.slot) is not actor:
                 return
-            actor.conn.close()
             del self.actors[actor.slot]
-            if self.collector.died(actor.slot, actor.process.exitcode, actor.delivered):
+            batch, actor.batch = actor.batch, None
+        actor.process.kill()
+        actor.process.join(timeout=5)
+        actor.conn.close()
+        exitcode = actor.process.exitcode
+        why = {"exited": f"died (exit code {exitcode})",
+               "silent": f"sent nothing by its deadline ({detail}); killed",
+               "garbled": f"sent a garbled message ({detail}); killed"}[reason]
+        with self.lock:
+            if batch is not None:
+                self.collector.give_back(batch, missed_deadline=reason == "silent")
+            if self.closing.is_set():
+                return
+            if self._lost(actor.slot, exitcode, actor.delivered, reason, why):
                 self._start(actor.slot)
+                self._assign()
 
     def pids(self) -> dict[int, int]:
         with self.lock:
@@ -406,7 +640,7 @@ class ProcessActors(RemoteActors):
         for actor in actors:
             actor.process.join(timeout=max(0.0, deadline - time.monotonic()))
             if actor.process.is_alive():
-                actor.process.kill()  # mid-batch: its games are not wanted
+                actor.process.kill()  # mid-batch (or stopped): its games are not wanted
                 actor.process.join()
             actor.conn.close()
 

@@ -233,6 +233,10 @@ def _add_selfplay(commands) -> None:
     actors.add_argument("--actor-gpus", type=float, default=0.0, metavar="N",
                         help="Ray: GPUs reserved for each actor (default 0; e.g. 0.25 "
                         "shares one GPU among four)")
+    actors.add_argument("--actor-timeout", type=float, default=0.0, metavar="SECONDS",
+                        help="seconds an actor may take over a batch before it is presumed "
+                        "hung, killed and replaced (default: 5 times the slowest batch so "
+                        "far, at least 60; an actor's first batch gets 120 more)")
 
 
 PG_ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")

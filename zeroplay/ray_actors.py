@@ -1,32 +1,42 @@
 """Self-play actors as Ray actors: on this machine (a Ray of its own) or on a cluster.
 
 Each actor is a ``SelfPlayWorker`` in a Ray worker process, with the CPUs and GPUs the
-command line reserves for it. A thread in the learner keeps one batch in flight on every
-actor and queues the results as they come; the network travels through Ray's object store,
-so the actors need no shared folder (only zeroplay installed where they run).
+command line reserves for it. A thread in the learner gives every idle actor the next
+planned batch and keeps its results as they come; the network travels through Ray's object
+store, so the actors need no shared folder (only zeroplay installed where they run). An
+actor lost in any of the ways Ray reports (``LOST_ACTOR_ERRORS``), or silent past its
+batch's deadline, is killed and replaced, and its batch played again from its seed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import math
 import os
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from zeroplay.actors import (
     ACTOR_CRASH_AT_ENV,
     ActorError,
     ActorSettings,
+    Batch,
     Delivery,
     RemoteActors,
     SelfPlayWorker,
-    batch_seed,
 )
 from zeroplay.runconfig import SelfPlayConfig
 
 INSTALL_HINT = ("--ray needs Ray: pip install 'zeroplay[ray]' (in a checkout: "
                 "pip install -e '.[ray]')")
+# What ray.get raises when an actor, its worker, its node or the object holding its result
+# is gone (ActorDiedError is a RayActorError); names this Ray lacks are skipped. A task's
+# own exception (RayTaskError of anything else) is a bug, and stops the run.
+LOST_ACTOR_ERRORS = ("RayActorError", "WorkerCrashedError", "ObjectLostError", "NodeDiedError",
+                     "OutOfMemoryError", "GetTimeoutError", "LocalRayletDiedError")
 
 
 class _RayWorker:
@@ -45,6 +55,19 @@ class _RayWorker:
         return self.worker.play(seed, die)
 
 
+@dataclass(eq=False)
+class _RayActor:
+    slot: int
+    start: int
+    handle: object
+    delivered: bool = False
+    played: int = 0  # batches given to it
+    batch: Batch | None = None
+    result: object = None  # the reference to its batch's result
+    sent: float = 0.0
+    deadline: float = math.inf
+
+
 class RayActors(RemoteActors):
     def __init__(self, settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
                  precision: str, run_seed: int):
@@ -53,6 +76,8 @@ class RayActors(RemoteActors):
         except ImportError:
             raise ActorError(INSTALL_HINT) from None
         self.ray = ray
+        self.lost_errors = tuple(getattr(ray.exceptions, name) for name in LOST_ACTOR_ERRORS
+                                 if hasattr(ray.exceptions, name))
         self.started_ray = not ray.is_initialized()
         if self.started_ray:
             try:
@@ -75,11 +100,8 @@ class RayActors(RemoteActors):
         self.arguments = (game_name, selfplay, self.games, settings.device, precision,
                           settings.threads)
         self.crash_at = os.environ.get(ACTOR_CRASH_AT_ENV, "")
-        self.network: tuple[int, object] | None = None  # generation, object reference
-        self.actors: dict[int, object] = {}
-        self.batches: dict[int, int] = {}
-        self.delivered: dict[int, bool] = {}
-        self.in_flight: dict[object, int] = {}  # result reference -> slot
+        self.networks: dict[int, object] = {}  # generation -> its checkpoint in the store
+        self.actors: dict[int, _RayActor] = {}
         for slot in range(count):
             self._start(slot)
         self.dispatcher = threading.Thread(target=self._dispatch, daemon=True,
@@ -87,67 +109,89 @@ class RayActors(RemoteActors):
         self.dispatcher.start()
 
     def _start(self, slot: int) -> None:
-        self.starts[slot] = self.starts.get(slot, 0) + 1
-        self.batches[slot] = 0
-        self.delivered[slot] = False
-        self.actors[slot] = self.actor_class.remote(*self.arguments)
+        start = self.starts.get(slot, 0)
+        self.starts[slot] = start + 1
+        self.actors[slot] = _RayActor(slot, start, self.actor_class.remote(*self.arguments))
 
-    def _submit(self, slot: int) -> None:
-        generation, reference = self.network
-        batch = self.batches[slot]
-        seed = batch_seed(self.run_seed, slot, self.starts[slot] - 1, batch)
-        crash = self.crash_at == f"{slot}:{batch}" and self.starts[slot] == 1
-        self.batches[slot] = batch + 1
-        self.in_flight[self.actors[slot].play.remote(generation, reference, seed, crash)] = slot
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        if generation not in self.networks:
+            self.networks[generation] = self.ray.put(Path(checkpoint).read_bytes())
 
-    def publish(self, generation: int, checkpoint: Path) -> None:
-        reference = self.ray.put(Path(checkpoint).read_bytes())
-        with self.lock:
-            first = self.network is None
-            self.network = (generation, reference)
-            if first:
-                for slot in self.actors:
-                    self._submit(slot)
+    def _drop_networks(self, keep: set[int]) -> None:
+        self.networks = {g: ref for g, ref in self.networks.items() if g in keep}
+
+    def _assign(self) -> None:
+        for actor in self.actors.values():
+            if actor.batch is not None:
+                continue
+            batch = self.collector.take()
+            if batch is None:
+                return
+            crash = self.crash_at == f"{actor.slot}:{actor.played}" and actor.start == 0
+            actor.played += 1
+            now = time.monotonic()
+            actor.batch, actor.sent = batch, now
+            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
+            actor.result = actor.handle.play.remote(
+                batch.generation, self.networks[batch.generation], batch.seed, crash)
 
     def _dispatch(self) -> None:
-        """Keep a batch in flight on every actor; queue results; replace the dead."""
+        """Take results, give idle actors the next batches, replace the lost and the
+        silent (a thread)."""
         ray = self.ray
         while not self.closing.is_set():
             with self.lock:
-                pending = list(self.in_flight)
-            if not pending:
+                pending = {a.result: a for a in self.actors.values() if a.batch is not None}
+            if pending:
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.25)
+            else:
+                ready = []
                 time.sleep(0.05)
-                continue
-            ready, _ = ray.wait(pending, num_returns=1, timeout=0.25)
             for reference in ready:
-                with self.lock:
-                    slot = self.in_flight.pop(reference)
+                actor = pending[reference]
                 try:
                     generation, samples, stats = ray.get(reference)
-                except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError):
-                    self._replace(slot)
+                except self.lost_errors as error:
+                    self._replace(actor, "lost", f"lost ({type(error).__name__})")
                     continue
                 except ray.exceptions.RayTaskError as error:
-                    self.collector.error = f"actor {slot} failed: {error.cause}"
+                    self.collector.fail(f"actor {actor.slot} failed: {error.cause}")
                     continue
                 with self.lock:
-                    self.delivered[slot] = True
-                    self.collector.deliveries.put(Delivery(slot, generation, samples, stats))
-                    if not self.closing.is_set():
-                        self._submit(slot)
+                    batch, actor.batch, actor.delivered = actor.batch, None, True
+                    self.collector.deliver(batch, Delivery(actor.slot, generation, samples,
+                                                           stats),
+                                           time.monotonic() - actor.sent)
+            now = time.monotonic()
+            with self.lock:
+                overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
+            for actor in overdue:
+                self._replace(actor, "silent", "sent nothing by its deadline "
+                              f"({actor.deadline - actor.sent:.0f} s); killed")
+            with self.lock:
+                if not self.closing.is_set():
+                    self._assign()
 
-    def _replace(self, slot: int) -> None:
+    def _replace(self, actor: _RayActor, reason: str, why: str) -> None:
+        with self.lock:
+            if self.closing.is_set() or self.actors.get(actor.slot) is not actor:
+                return
+            del self.actors[actor.slot]
+            if actor.batch is not None:
+                self.collector.give_back(actor.batch, missed_deadline=reason == "silent")
+                actor.batch = None
+        with contextlib.suppress(Exception):  # gone already, whichever way Ray says it
+            self.ray.kill(actor.handle, no_restart=True)
         with self.lock:
             if self.closing.is_set():
                 return
-            if self.collector.died(slot, None, self.delivered[slot]):
-                self._start(slot)
-                if self.network is not None:
-                    self._submit(slot)
+            if self._lost(actor.slot, None, actor.delivered, reason, why):
+                self._start(actor.slot)
+                self._assign()
 
     def pids(self) -> dict[int, int]:
         with self.lock:
-            actors = dict(self.actors)
+            actors = {slot: actor.handle for slot, actor in self.actors.items()}
         return {slot: self.ray.get(actor.pid.remote()) for slot, actor in actors.items()}
 
     def close(self) -> None:
@@ -156,6 +200,6 @@ class RayActors(RemoteActors):
         with self.lock:
             actors, self.actors = list(self.actors.values()), {}
         for actor in actors:
-            self.ray.kill(actor)
+            self.ray.kill(actor.handle)
         if self.started_ray:
             self.ray.shutdown()

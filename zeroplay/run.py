@@ -173,7 +173,6 @@ class Run:
         self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
         self.actor_settings = actors or ActorSettings()
         self._actors = None  # started with the first iteration (zeroplay.actors)
-        self._published: int | None = None  # the generation the actors play with
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
@@ -337,30 +336,41 @@ class Run:
         return record
 
     def _self_play(self, iteration: int, seed: int):
-        """The iteration's games from the actors, who play with the best network (remote
-        actors with the best they were last sent: they play on while the learner trains),
-        and, for remote actors, what each delivered and any replaced."""
+        """The iteration's games from the actors and, for remote actors, what each delivered
+        and any replaced. Iteration k's games are played with the best network after
+        iteration k - 1 - lag: in-process (lag 0) the newest; remote actors (lag 1) are
+        given iteration k + 1's games now, so they play them while the learner trains
+        this one, with a network the learner already has. Either way the games depend on
+        the seed alone, not on the actors' timing."""
         _reached("selfplay", iteration)
         actors = self.actors()
-        best = self.state["best_generation"]
-        if self._published != best:
-            actors.publish(best, self._checkpoint(best))
-            self._published = best
-        games = self.config.selfplay.games_per_iteration
+        ahead = [iteration, iteration + 1] if actors.remote else [iteration]
+        for planned in ahead:
+            if self._target is None or planned <= self._target or planned == iteration:
+                generation = self._best_after(planned - 1 - actors.lag)
+                actors.plan(planned, generation, self._checkpoint(generation))
         started = time.perf_counter()
+        games = self.config.selfplay.games_per_iteration
         with self._bar(games, f"{self._label(iteration)} self-play") as bar:
-            deliveries = actors.collect(games, seed, on_game_end=lambda: bar.update(1))
+            deliveries = actors.collect(iteration, seed, on_game_end=lambda: bar.update(1))
         samples, stats = merge_deliveries(self.game, deliveries,
                                           time.perf_counter() - started)
         if not actors.remote:
             return samples, stats, None
+        # Each lost actor has been reported on stderr, in one line, as it happened.
         events = [event.as_dict() for event in actors.take_events()]
-        for event in events:
-            self._log(f"actor {event['actor']} died (exit code {event['exitcode']}); "
-                      + ("replaced" if event["replaced"] else "not replaced"))
         return samples, stats, {"count": self.actor_settings.workers or None,
                                 "per_actor": actor_summary(deliveries, iteration),
                                 "events": events}
+
+    def _best_after(self, iteration: int) -> int:
+        """The best generation once ``iteration`` had committed (0 before the first)."""
+        if iteration >= self.iteration:
+            return self.state["best_generation"]
+        for record in self.metrics:
+            if record["iteration"] == iteration:
+                return record["best_generation"]
+        return 0
 
     def actors(self):
         """The self-play actors, started on first use."""

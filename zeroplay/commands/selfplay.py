@@ -28,7 +28,11 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
     """Where self-play runs, from the command line (refusing what cannot work)."""
     if not all(0 <= amount < float("inf") for amount in (args.actor_cpus, args.actor_gpus)):
         raise UserError("--actor-cpus and --actor-gpus take a number of at least 0")
+    if not 0 <= args.actor_timeout < float("inf"):
+        raise UserError("--actor-timeout takes a number of seconds, at least 0 (0: automatic)")
     remote = args.workers or args.ray is not None
+    if args.actor_timeout and not remote:
+        raise UserError("--actor-timeout needs --workers or --ray")
     for flag in ("actor_games", "actor_cpus", "actor_gpus"):
         default = {"actor_games": None, "actor_cpus": 1.0, "actor_gpus": 0.0}[flag]
         if getattr(args, flag) != default and not remote:
@@ -48,7 +52,8 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
         raise UserError(f"--actor-device {device!r}: use cpu, cuda or cuda:N")
     return ActorSettings(workers=args.workers, ray=args.ray, device=device,
                          games=args.actor_games or 0, threads=args.actor_threads,
-                         cpus=args.actor_cpus, gpus=args.actor_gpus)
+                         cpus=args.actor_cpus, gpus=args.actor_gpus,
+                         timeout=args.actor_timeout)
 
 
 def _share_cores(actors: ActorSettings) -> None:
