@@ -212,7 +212,8 @@ def _add_selfplay(commands) -> None:
         "self-play actors",
         "By default this process alternates self-play and training. With --workers or "
         "--ray, actors (each with its own copy of the best network) play while the learner "
-        "trains; an actor that dies is replaced and its unfinished games dropped.")
+        "trains; an actor that dies, hangs or garbles is replaced and its unfinished batch "
+        "played again from its seed (the run is the same for a seed whatever the timing).")
     actors.add_argument("--workers", type=_positive, default=0, metavar="N",
                         help="N local actor processes (with --ray: N Ray actors; default "
                         "there: one per CPU of the cluster, less one for the learner)")
