@@ -217,7 +217,8 @@ def _add_selfplay(commands) -> None:
         "self-play actors",
         "By default this process alternates self-play and training. With --workers or "
         "--ray, actors (each with its own copy of the best network) play while the learner "
-        "trains; an actor that dies is replaced and its unfinished games dropped.")
+        "trains; an actor that dies, hangs or garbles is replaced and its unfinished batch "
+        "played again from its seed (the run is the same for a seed whatever the timing).")
     actors.add_argument("--workers", type=_positive, default=0, metavar="N",
                         help="N local actor processes (with --ray: N Ray actors; default "
                         "there: one per CPU of the cluster, less one for the learner)")
@@ -238,6 +239,10 @@ def _add_selfplay(commands) -> None:
     actors.add_argument("--actor-gpus", type=float, default=0.0, metavar="N",
                         help="Ray: GPUs reserved for each actor (default 0; e.g. 0.25 "
                         "shares one GPU among four)")
+    actors.add_argument("--actor-timeout", type=float, default=0.0, metavar="SECONDS",
+                        help="seconds an actor may take over a batch before it is presumed "
+                        "hung, killed and replaced (default: 5 times the slowest batch so "
+                        "far, at least 60; an actor's first batch gets 120 more)")
 
 
 PG_ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
