@@ -25,7 +25,7 @@ from games import dispatch
 from games.base import STATE_SIZE
 from zeroplay import rng as rng_mod
 from zeroplay.rollout import playout_with
-from zeroplay.tree import init_node, make_room
+from zeroplay.tree import init_node, make_room, try_prove
 
 UNIFORM, ROLLOUT = 0, 1  # compiled evaluator kinds
 
@@ -110,28 +110,6 @@ def _undo_virtual_loss(tree, b, leaf, params) -> None:
 
 
 @njit(cache=True, inline="always")
-def _try_prove(tree, b, node) -> bool:
-    """Mark ``node`` solved if its children decide it; True if it became solved."""
-    start = tree.first_child[b, node]
-    if tree.solved[b, node] or start < 0:
-        return False
-    best = -2
-    all_solved = True
-    for child in range(start, start + tree.num_children[b, node]):
-        if tree.solved[b, child]:
-            value = tree.solved_value[b, child]
-            if value > best:
-                best = value
-        else:
-            all_solved = False
-    if best == 1 or all_solved:
-        tree.solved[b, node] = True
-        tree.solved_value[b, node] = -best  # for the player who moved into this node
-        return True
-    return False
-
-
-@njit(cache=True, inline="always")
 def backup(tree, b, leaf, value, newly_solved, params) -> None:
     """Back ``value`` (the leaf's side to move's view) up to the root, removing the virtual loss
     put down by the walk, and propagate a new proof as far as it decides ancestors."""
@@ -140,7 +118,7 @@ def backup(tree, b, leaf, value, newly_solved, params) -> None:
         tree.value_sum[b, node] += params.virtual_loss - value
         parent = tree.parent[b, node]
         if newly_solved and parent >= 0:
-            newly_solved = _try_prove(tree, b, parent)
+            newly_solved = try_prove(tree, b, parent)
         node = parent
         value = -value
 
@@ -245,7 +223,7 @@ def expand(game_id, tree, b, node, legal, priors, params) -> bool:
     if node == 0 and tree.noise_pending[b]:
         _mix_root_noise(tree, b, params)
         tree.noise_pending[b] = False
-    return _try_prove(tree, b, node)
+    return try_prove(tree, b, node)
 
 
 @njit(cache=True)

@@ -106,6 +106,29 @@ def reset_root(tree, b, state) -> None:
     tree.node_count[b] = 1
 
 
+@njit(cache=True, inline="always")
+def try_prove(tree, b, node) -> bool:
+    """Mark ``node`` solved if its children decide it (MCTS-solver): some child is a proven
+    win for the side to move here, or every child is proven. True if it became solved."""
+    start = tree.first_child[b, node]
+    if tree.solved[b, node] or start < 0:
+        return False
+    best = -2
+    all_solved = True
+    for child in range(start, start + tree.num_children[b, node]):
+        if tree.solved[b, child]:
+            value = tree.solved_value[b, child]
+            if value > best:
+                best = value
+        else:
+            all_solved = False
+    if best == 1 or all_solved:
+        tree.solved[b, node] = True
+        tree.solved_value[b, node] = -best  # for the player who moved into this node
+        return True
+    return False
+
+
 @njit(cache=True)
 def find_child(tree, b, node, action) -> int:
     start = tree.first_child[b, node]
@@ -125,7 +148,8 @@ def compact(tree, b, new_root, limit) -> None:
     A breadth-first copy keeps each child block contiguous. A block that would pass
     ``limit`` is dropped whole, and its parent becomes an unexpanded leaf that keeps its
     visits and value (not a proof, which needs the children): the shallow, most visited
-    part of the tree survives.
+    part of the tree survives. Proofs are then derived again from the kept children, so a
+    node stays solved only while its proof is still in the tree.
     """
     order = np.empty(tree.node_count[b], dtype=np.int32)  # old index, in new order
     new_index = np.full(tree.node_count[b], -1, dtype=np.int32)
@@ -165,9 +189,14 @@ def compact(tree, b, new_root, limit) -> None:
         else:
             tree.first_child[b, node] = -1
             tree.num_children[b, node] = 0
-            # A proof rests on children: without them the node must be searched (and
-            # proved) again, or a search rooted there could never expand it.
-            tree.solved[b, node] = tree.state[b, node, STATUS] != ONGOING
+    # A proof rests on children: a node that lost them must be searched (and proved) again,
+    # or a search rooted there could never expand it, and so must every ancestor whose proof
+    # went through it, or selection and the root's move and targets would follow a proof
+    # that is gone. Children come after their parent, so one backward pass re-derives all.
+    for node in range(count - 1, -1, -1):
+        if tree.state[b, node, STATUS] == ONGOING:
+            tree.solved[b, node] = False
+            try_prove(tree, b, node)
     tree.parent[b, 0] = -1
     tree.action[b, 0] = -1
     tree.node_count[b] = count
