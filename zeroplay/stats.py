@@ -7,13 +7,14 @@ import math
 Z95 = 1.959963984540054  # the two-sided 95% normal quantile
 
 
-def wilson_interval(successes: float, trials: int, z: float = Z95) -> tuple[float, float]:
+def wilson_interval(successes: float, trials: float, z: float = Z95) -> tuple[float, float]:
     """The Wilson score interval for a rate of ``successes`` in ``trials``.
 
     Unlike the normal approximation it never has zero width and never leaves [0, 1]; at
     0 or ``trials`` successes one bound is the end of the range itself. ``successes`` may be
     fractional (a match score with draws counted as half a win); that is conservative, since
-    draws make the score less variable than a coin. It always contains
+    draws make the score less variable than a coin. ``trials`` may be fractional too (an
+    effective number of independent games where some repeat). It always contains
     ``successes / trials``.
     """
     if trials <= 0:

@@ -8,8 +8,15 @@ import sys
 
 from tqdm import tqdm
 
-from games import get_game
-from zeroplay.arena import describe_elo, play_match, plural
+from games import Game, get_game
+from zeroplay.arena import (
+    MatchResult,
+    describe_elo,
+    describe_repeats,
+    opening_moves_for,
+    play_match,
+    plural,
+)
 from zeroplay.commands import agent_from_args
 
 
@@ -41,4 +48,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"  {name_a}: {plural(result.wins, 'win')}, {plural(result.draws, 'draw')}, "
           f"{plural(result.losses, 'loss', 'losses')}; score {result.score:.3f}")
     print(f"  Elo difference: {describe_elo(result)}")
+    print(f"  {describe_repeats(result)}")
+    note = repeated_openings_note(game, result, plies)
+    if note:
+        print(f"  note: {note}")
     return 0
+
+
+def repeated_openings_note(game: Game, result: MatchResult, plies: int) -> str | None:
+    """Say so when the colour-swapped pairs outnumber the openings, and how to avoid it."""
+    pairs = (result.games + 1) // 2
+    if result.distinct_openings is None or result.distinct_openings >= pairs:
+        return None
+    longer = opening_moves_for(game, pairs, plies)
+    advice = (f"; --opening-moves {longer} gives at least {pairs}" if longer is not None else "")
+    return (f"{game.name} has {plural(result.distinct_openings, 'opening')} of {plies} moves "
+            f"for {pairs} colour-swapped pairs, so openings repeat{advice}")
