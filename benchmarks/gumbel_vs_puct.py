@@ -1,16 +1,20 @@
 """Gumbel root search against PUCT with the same network (Connect Four, network alone).
 
     python benchmarks/gumbel_vs_puct.py [--checkpoint checkpoints/connect4.pt] [--games 200]
-        [--pairings 32:32,64:200] [--rollout-weight 0] [--seed 0] [--json]
+        [--pairings 32:32,64:200] [--rollout-weight 0] [--seed 0] [--opening-moves N] [--json]
 
 Each pairing ``G:P`` plays Gumbel at G simulations a move (agent A) against PUCT at P
 (agent B): ``--games`` games, colours alternating, each colour-swapped pair from its own
-2-move random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L).
+random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L). Openings are
+2 moves, or the fewest above that with one for every pair (3 for 200 games: Connect Four has
+only 49 of 2 moves, and both agents are deterministic, so repeated openings repeat games).
 Run from the repository root with it first on the path (``PYTHONPATH=.``) when another copy
 of zeroplay is installed.
 
-Measured 2026-12-15 on a 2-core CPU VM shared with other jobs (times drift with the load),
-the shipped checkpoint, network alone, Gumbel's defaults (m = 16, c_visit 50, c_scale 0.1):
+Measured 2026-12-15 (2-move openings; Gumbel then sampled its move, so a repeated opening
+need not have repeated a game) on a 2-core CPU VM shared with other jobs (times drift with
+the load), the shipped checkpoint, network alone, Gumbel's defaults (m = 16, c_visit 50,
+c_scale 0.1):
 
 | Gumbel | PUCT | games | Q for sigma | Gumbel W-D-L | score | Elo | seconds |
 |---|---|---|---|---|---|---|---|
@@ -32,11 +36,12 @@ import time
 
 from games import CONNECT4
 from zeroplay.agents import make_agent
-from zeroplay.arena import MatchResult, play_match
+from zeroplay.arena import MatchResult, describe_repeats, opening_moves_for, play_match
 
 
 def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
-          rollout_weight: float, seed: int, rescale: bool = False) -> tuple[MatchResult, float]:
+          rollout_weight: float, seed: int, rescale: bool = False,
+          opening_moves: int = 2) -> tuple[MatchResult, float]:
     """Gumbel at ``gumbel_sims`` against PUCT at ``puct_sims``; the result and seconds."""
     gumbel = make_agent(checkpoint, CONNECT4, seed=seed, simulations=gumbel_sims,
                         rollout_weight=rollout_weight, search="gumbel")
@@ -47,7 +52,7 @@ def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
     puct = make_agent(checkpoint, CONNECT4, seed=seed + 1, simulations=puct_sims,
                       rollout_weight=rollout_weight, search="puct")
     start = time.perf_counter()
-    result = play_match(CONNECT4, gumbel, puct, games, opening_plies=2, seed=seed)
+    result = play_match(CONNECT4, gumbel, puct, games, opening_plies=opening_moves, seed=seed)
     return result, time.perf_counter() - start
 
 
@@ -61,21 +66,28 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rescale", action="store_true",
                         help="Gumbel: min-max rescale Q to [0, 1] (mctx's default)")
+    parser.add_argument("--opening-moves", type=int, default=None,
+                        help="random moves before each pair (default: 2, or enough for a "
+                             "distinct opening per pair)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    plies = args.opening_moves
+    if plies is None:
+        plies = opening_moves_for(CONNECT4, (args.games + 1) // 2, 1) or 2
     rows = []
     for pairing in args.pairings.split(","):
         g, p = (int(x) for x in pairing.split(":"))
         result, seconds = match(args.checkpoint, g, p, args.games, args.rollout_weight,
-                                args.seed, args.rescale)
-        row = {"gumbel_sims": g, "puct_sims": p, "rescale": args.rescale,
+                                args.seed, args.rescale, plies)
+        row = {"gumbel_sims": g, "puct_sims": p, "rescale": args.rescale, "opening_moves": plies,
                "seconds": round(seconds, 1),
                **result.as_dict()}
         rows.append(row)
         if not args.json:
             elo = "n/a" if result.elo is None else f"{result.elo:+.0f}"
             print(f"gumbel {g} vs puct {p}: {result.wins}-{result.draws}-{result.losses} "
-                  f"(score {result.score:.3f}, Elo {elo}) in {seconds:.0f} s", flush=True)
+                  f"(score {result.score:.3f}, Elo {elo}; {plies}-move openings, "
+                  f"{describe_repeats(result)}) in {seconds:.0f} s", flush=True)
     if args.json:
         print(json.dumps(rows))
 
