@@ -6,6 +6,7 @@ import subprocess
 import sys
 from dataclasses import fields, replace
 
+import numpy as np
 import pytest
 
 from zeroplay import cli
@@ -146,3 +147,39 @@ def test_no_gating_games_needs_always_promote():
     with pytest.raises(ConfigError, match="cheap_simulations"):
         from_toml("[selfplay]\nfull_search_fraction = 0.25\ncheap_simulations = 500\n",
                   "connect4")
+
+
+def test_holding_out_every_game_is_refused(tmp_path, capsys):
+    # held_out_every = 1 holds out every game: nothing is left to train on (NaN losses).
+    config = tmp_path / "all_held_out.toml"
+    config.write_text("[training]\nheld_out_every = 1\n")
+    run = tmp_path / "run"
+    status = cli.main(["selfplay", "--game", "tictactoe", "--run", str(run), "--config",
+                       str(config), "--iterations", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "[training] held_out_every = 1" in err and "0" in err and ">= 2" in err
+    assert not run.exists()
+
+
+class GameRows:
+    """The one field of ``Samples`` that ``held_out_rows`` reads: each row's game index."""
+
+    def __init__(self, game: np.ndarray):
+        self.game = game
+
+    def __len__(self) -> int:
+        return len(self.game)
+
+
+@pytest.mark.parametrize("every", [0, 2, 20])
+def test_held_out_every_at_its_edges_trains_and_holds_out(every):
+    from zeroplay.replay import held_out_rows
+    from zeroplay.runconfig import from_toml
+
+    assert from_toml(f"[training]\nheld_out_every = {every}\n",
+                     "tictactoe").training.held_out_every == every
+    held = held_out_rows(GameRows(np.repeat(np.arange(max(2, every)), 3)), every)
+    assert (~held).any()  # something to train on
+    assert held.any() == (every > 0)  # and a held-out game unless off

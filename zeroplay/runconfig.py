@@ -80,7 +80,8 @@ class TrainingConfig:
     window_scale: float = setting(0.4, 0, 10, open_low=True)
     window_generations: int = setting(0, 0)  # and no older than this many iterations (0: any)
     # Every N-th game of an iteration is held out of training; the losses on those of the
-    # last 4 iterations are logged (over-fitting shows as a gap). 0: none held out.
+    # last 4 iterations are logged (over-fitting shows as a gap). 0: none held out; 1 (all
+    # held out) is refused by validate.
     held_out_every: int = setting(20, 0)
     # Value target = (1 - w) * final outcome + w * root search value. The outcome is exact
     # but noisy (one game; exploration moves late in it); the search value is less noisy
@@ -242,6 +243,11 @@ def validate(config: RunConfig) -> RunConfig:
     if config.gating.games == 0 and not config.gating.always_promote:
         raise ConfigError("[gating] games = 0: no match to decide promotion by; set "
                           "always_promote = true, or play games")
+    if config.training.held_out_every == 1:
+        # Every game's index is 0 modulo 1: all games held out, none trained on (NaN losses).
+        # From 2 on, game 0 of each iteration is trained on.
+        raise ConfigError("[training] held_out_every = 1: expected 0 (none held out) or a "
+                          "whole number >= 2 (1 holds out every game, leaving none to train on)")
     sp = config.selfplay
     if sp.full_search_fraction < 1 and sp.cheap_simulations > sp.simulations:
         raise ConfigError(f"[selfplay] cheap_simulations = {sp.cheap_simulations}: expected "
