@@ -269,3 +269,78 @@ def test_eval_help_explains_the_denominators():
     text = " ".join(result.stdout.split())
     assert "'of all positions' counts every position" in text
     assert "'of mistake-possible' counts only positions" in text
+
+
+class RecordingLowestMoveAgent(LowestMoveAgent):
+    """The lowest legal move, remembering each position it was asked about."""
+
+    def __init__(self, game):
+        super().__init__(game)
+        self.asked: list[np.ndarray] = []
+
+    def analyze(self, state: np.ndarray, progress=None) -> Analysis:
+        self.asked.append(state.copy())
+        return super().analyze(state)
+
+
+def opening_and_end_positions(count: int = 4):
+    """The ``count`` earliest and ``count`` latest positions of the shipped Connect Four set:
+    the solver cannot prove an opening within its first chunk of nodes, but proves an end."""
+    positions = load_positions(CONNECT4)
+    order = np.argsort(positions.plies, kind="stable")
+    return positions.take(np.concatenate([order[:count], order[-count:]]))
+
+
+def test_perfect_agents_fallback_moves_are_counted_apart():
+    from zeroplay.agents import PerfectAgent
+
+    positions = opening_and_end_positions()
+    fallback = RecordingLowestMoveAgent(CONNECT4)
+    # A time limit far below one chunk of the solver: it stops after its first chunk.
+    agent = PerfectAgent(CONNECT4, seed=0, seconds=1e-9, fallback=fallback)
+    result = evaluate_agent(agent, positions)
+    asked = {tuple(s) for s in fallback.asked}
+    expected = np.array([tuple(s) in asked for s in positions.states])
+    assert result.fallback.tolist() == expected.tolist()
+    assert 0 < expected.sum() < len(positions)  # both kinds occur
+    lowest = np.argmax(positions.legal, axis=1)
+    lowest_mistakes = ~positions.keeps[np.arange(len(positions)), lowest]
+    assert lowest_mistakes[expected].any()  # the fallback erred: it must not count as perfect
+    counted = result.fallback_count
+    assert counted.positions == expected.sum()
+    assert counted.mistakes == lowest_mistakes[expected].sum()
+    assert counted.mistake_possible == positions.mistake_possible[expected].sum()
+    # The solver's own moves alone make the headline rows, and they are perfect.
+    assert result.overall.positions == (~expected).sum() and result.overall.mistakes == 0
+    assert sum(s.positions for s in result.stages.values()) == (~expected).sum()
+    report = result.as_dict()
+    assert report["fallback"]["positions"] == expected.sum()
+    assert report["fallback"]["mistakes"] == lowest_mistakes[expected].sum()
+
+
+def test_an_agent_without_fallback_reports_none():
+    result = evaluate_agent(make_agent("perfect", TICTACTOE, seed=0),
+                            solved_positions(TICTACTOE).take(np.arange(50)))
+    assert result.fallback is None and result.fallback_count is None
+    assert "fallback" not in result.as_dict()
+
+
+def test_eval_reports_the_perfect_agents_fallback_on_the_command_line(tmp_path):
+    positions = opening_and_end_positions(2)
+    path = tmp_path / "openings_and_ends.tsv"
+    shipped = evaluation.SHIPPED_FILES["connect4"].read_text().splitlines()
+    path.write_text("\n".join([shipped[0], *(line for line in shipped[1:]
+                                             if line.split("\t")[0] in positions.moves)]) + "\n")
+    args = ("eval", "perfect", "--game", "connect4", "--positions", str(path), "--time", "1e-9",
+            "--sims", "1")
+    result = zeroplay(*args, "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["fallback"]["positions"] >= 2  # the two openings, as in the test above
+    assert report["fallback"]["positions"] + report["overall"]["positions"] == 4
+    assert report["overall"]["mistakes"] == 0
+    table = zeroplay(*args)
+    assert table.returncode == 0, table.stderr
+    row = next(line for line in table.stdout.splitlines() if line.startswith("fallback"))
+    assert row.split()[1] == str(report["fallback"]["positions"])
+    assert "solver ran out of time" in " ".join(table.stdout.split())

@@ -119,6 +119,13 @@ class PerfectAgent(Agent):
             scores[action] = value
         return scores
 
+    def act_proven(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The move in each of ``states``, and whether the solver proved it (False: the
+        solver ran out of time and the fallback agent chose it)."""
+        analyses = [self.analyze(state) for state in states]
+        return (np.array([a.best for a in analyses], dtype=np.int64),
+                np.array([a.exact is not False for a in analyses], dtype=np.bool_))
+
     def analyze(self, state: np.ndarray,
                 progress: Callable[[float], None] | None = None) -> Analysis:
         scores = self.move_scores(state)

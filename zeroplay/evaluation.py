@@ -308,12 +308,18 @@ def count_mistakes(mistakes: np.ndarray, possible: np.ndarray) -> MistakeCount:
 
 @dataclass
 class Evaluation:
-    """An agent's moves on a position set and its mistakes, overall, per stage, per set."""
+    """An agent's moves on a position set and its mistakes, overall, per stage, per set.
+
+    ``fallback`` (the ``perfect`` agent with a fallback only) marks the positions where the
+    solver ran out of time and the fallback agent moved: those are left out of ``overall``,
+    ``stages`` and ``sets``, which count perfect play only, and counted in
+    ``fallback_count`` instead."""
 
     agent: str
     positions: PositionSet
     chosen: np.ndarray  # the agent's move in each position
     seconds: float
+    fallback: np.ndarray | None = None  # bool per position: the fallback agent's move
     mistakes: np.ndarray = field(init=False)  # bool per position
 
     def __post_init__(self) -> None:
@@ -324,8 +330,24 @@ class Evaluation:
         self.mistakes = ~keeps  # an illegal move (an agent's bug) is a mistake too
 
     @property
+    def counted(self) -> np.ndarray:
+        """The positions ``overall``, ``stages`` and ``sets`` count: all but the fallback's."""
+        if self.fallback is None:
+            return np.ones(len(self.positions), dtype=np.bool_)
+        return ~self.fallback
+
+    @property
     def overall(self) -> MistakeCount:
-        return count_mistakes(self.mistakes, self.positions.mistake_possible)
+        counted = self.counted
+        return count_mistakes(self.mistakes[counted], self.positions.mistake_possible[counted])
+
+    @property
+    def fallback_count(self) -> MistakeCount | None:
+        """The fallback agent's moves and mistakes (None: the agent has no fallback)."""
+        if self.fallback is None:
+            return None
+        return count_mistakes(self.mistakes[self.fallback],
+                              self.positions.mistake_possible[self.fallback])
 
     @property
     def stages(self) -> dict[str, MistakeCount]:
@@ -336,8 +358,9 @@ class Evaluation:
         return self._split(self.positions.set_index, self.positions.set_names)
 
     def _split(self, labels: np.ndarray, names: Sequence[str]) -> dict[str, MistakeCount]:
-        possible = self.positions.mistake_possible
-        return {name: count_mistakes(self.mistakes[labels == i], possible[labels == i])
+        possible, counted = self.positions.mistake_possible, self.counted
+        return {name: count_mistakes(self.mistakes[(labels == i) & counted],
+                                     possible[(labels == i) & counted])
                 for i, name in enumerate(names)}
 
     def as_dict(self) -> dict:
@@ -347,6 +370,8 @@ class Evaluation:
                   "stages": {k: v.as_dict() for k, v in self.stages.items()}}
         if len(self.positions.set_names) > 1:
             result["sets"] = {k: v.as_dict() for k, v in self.sets.items()}
+        if self.fallback_count is not None:
+            result["fallback"] = self.fallback_count.as_dict()
         result["seconds"] = round(self.seconds, 3)
         return result
 
@@ -374,14 +399,25 @@ def evaluate_agent(agent: Agent, positions: PositionSet, batch: int = 128,
     ``agent.act``), so each position is searched from a fresh tree and a searching agent
     evaluates the leaves of the whole chunk together. The raw network (``PolicyAgent``) takes
     a fast path: batched network calls over all positions. ``progress(n)`` is called as
-    ``n`` more positions are done."""
-    from zeroplay.agents import PolicyAgent
+    ``n`` more positions are done. The ``perfect`` agent's moves where its solver ran out
+    of time are marked (``Evaluation.fallback``), so they are not counted as perfect play."""
+    from zeroplay.agents import PerfectAgent, PolicyAgent
 
     start = time.perf_counter()
+    fallback = None
     if isinstance(agent, PolicyAgent):
         chosen = network_moves(agent.evaluator, positions.game, positions)
         if progress:
             progress(len(positions))
+    elif isinstance(agent, PerfectAgent) and agent.fallback is not None:
+        chosen = np.zeros(len(positions), dtype=np.int64)
+        fallback = np.zeros(len(positions), dtype=np.bool_)
+        for first in range(0, len(positions), batch):
+            moves, proven = agent.act_proven(positions.states[first:first + batch])
+            chosen[first:first + len(moves)] = moves
+            fallback[first:first + len(moves)] = ~proven
+            if progress:
+                progress(len(moves))
     else:
         chosen = np.zeros(len(positions), dtype=np.int64)
         for first in range(0, len(positions), batch):
@@ -390,7 +426,7 @@ def evaluate_agent(agent: Agent, positions: PositionSet, batch: int = 128,
             chosen[first:first + len(states)] = agent.act(np.arange(len(states)), states)
             if progress:
                 progress(len(states))
-    return Evaluation(agent.name, positions, chosen, time.perf_counter() - start)
+    return Evaluation(agent.name, positions, chosen, time.perf_counter() - start, fallback)
 
 
 def raw_network_mistake_rate(evaluator: Evaluator, game: Game, positions: PositionSet) -> dict:

@@ -51,13 +51,16 @@ def format_table(evaluation: Evaluation) -> str:
     rows.append(("overall", evaluation.overall))
     if len(positions.set_names) > 1:
         rows += [(name, count) for name, count in evaluation.sets.items()]
+    fallback = evaluation.fallback_count
+    if fallback is not None:
+        rows.append(("fallback", fallback))
     width = max(8, *(len(name) for name, _ in rows))
     header = (f"{'':{width}}  {'positions':>9}  {'mistake-possible':>16}  {'mistakes':>8}  "
               f"{'rate of all positions':>22}  {'rate of mistake-possible':>24}")
     lines = [f"{evaluation.agent} on {game.name}: {len(positions)} positions "
              f"({positions.description}), {evaluation.seconds:.1f} s", header]
     for index, (name, count) in enumerate(rows):
-        if index == len(STAGES) + 1:
+        if index == len(STAGES) + 1 and len(positions.set_names) > 1:
             lines.append("by set")
         lines.append(
             f"{name:{width}}  {count.positions:>9}  {count.mistake_possible:>16}  "
@@ -67,7 +70,10 @@ def format_table(evaluation: Evaluation) -> str:
         "A mistake: a move that loses the best game-theoretic outcome (win > draw > loss). "
         "Rates: mistakes / all positions, and mistakes / mistake-possible positions (where "
         "some legal move loses the outcome); Wilson 95% intervals in brackets. "
-        f"Stages: {stage_description(game)}.", 100)
+        f"Stages: {stage_description(game)}." + (
+            " fallback: the positions where the solver ran out of time (--time) and the "
+            "fallback agent moved; they are left out of the rows above, which count the "
+            "solver's moves only." if fallback is not None else ""), 100)
     return "\n".join(lines)
 
 
