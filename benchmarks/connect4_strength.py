@@ -2,7 +2,7 @@
 
     python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N] [--seed S]
         [--rollout-weight W] [--search-option KEY=VALUE ...]
-        [--pons DIR] [--positions 200] [--skip 0] [--sets NAME,...]
+        [--pons DIR] [--range tune|certify | --positions 200 --skip 0 --sets NAME,...]
         [--opponents mcts:1000,random]
 
 Matches: 100 games against each opponent (colours alternate, 2-move random openings). The 50
@@ -15,10 +15,14 @@ share where the agent's move is not among the moves that keep the best game-theo
 outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
 ``../shared/benchmarks/connect4-pons``; nothing is copied into the project.
 
-Tuning the agent's search without tuning on the reported positions: ``--skip 200`` starts
-after the first 200 mistake-possible positions of each set (the ones the README reports),
-``--sets`` picks sets, and ``--search-option c_puct=2.5`` (repeatable) overrides a field of
-the checkpoint agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``.
+Named ranges (``zeroplay.evaluation.POSITION_RANGES``, which ``zeroplay eval --range``
+shares): ``--range tune`` is the default selection (the first 200 mistake-possible
+positions of each set: what recipes were chosen by), ``--range certify`` the positions no
+tuning has seen, which targets are certified on. Otherwise ``--skip N`` starts after the
+first N mistake-possible positions of each set, ``--positions`` counts them and ``--sets``
+picks sets. ``--search-option c_puct=2.5`` (repeatable) overrides a field of the checkpoint
+agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``; tune only on positions outside
+``certify``.
 """
 
 from __future__ import annotations
@@ -34,17 +38,37 @@ from games import CONNECT4
 from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
 from zeroplay.config import SearchConfig
-from zeroplay.evaluation import evaluate_agent, read_positions
+from zeroplay.errors import UserError
+from zeroplay.evaluation import (
+    PONS_SETS,
+    POSITION_RANGES,
+    PositionSet,
+    evaluate_agent,
+    read_positions,
+    select_range,
+)
 from zeroplay.runconfig import ConfigError, typed_settings
 
-SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+SETS = PONS_SETS
 
 
-def mistake_rate(agent, labels: Path, limit: int, skip: int = 0) -> dict:
-    """Mistakes among ``limit`` positions of a label file where a mistake is possible (some
-    legal move loses the best outcome), after skipping the first ``skip`` of them."""
+def window_positions(labels: Path, limit: int, skip: int = 0) -> PositionSet:
+    """``limit`` positions of a label file where a mistake is possible (some legal move
+    loses the best outcome), after skipping the first ``skip`` of them."""
+    return read_positions(CONNECT4, [labels]).window(skip, limit, mistake_possible_only=True)
+
+
+def range_positions(labels: Path, name: str) -> PositionSet:
+    """The positions of a label file in the named range (``POSITION_RANGES``); empty when
+    the range leaves the file out."""
     positions = read_positions(CONNECT4, [labels])
-    positions = positions.take(np.flatnonzero(positions.mistake_possible)[skip:skip + limit])
+    if labels.stem not in POSITION_RANGES[name].sets:
+        return positions.take(np.zeros(0, dtype=np.int64))
+    return select_range(positions, name)
+
+
+def mistake_rate(agent, positions: PositionSet) -> dict:
+    """The agent's mistakes among ``positions`` (all mistake-possible)."""
     count = evaluate_agent(agent, positions).overall
     return {"positions": count.positions, "mistakes": count.mistakes,
             "mistake_rate": count.mistake_rate_possible}
@@ -87,17 +111,26 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="openings and agents' seeds")
     parser.add_argument("--opponents", default="mcts:1000,random")
     parser.add_argument("--pons", type=Path, default=None, help="the connect4-pons folder")
-    parser.add_argument("--positions", type=int, default=200, help="per test set")
-    parser.add_argument("--skip", type=int, default=0,
-                        help="skip the first N mistake-possible positions of each set")
-    parser.add_argument("--sets", default=",".join(SETS), help="label files' names")
+    parser.add_argument("--range", default=None, choices=sorted(POSITION_RANGES),
+                        help="a named range of positions (instead of the next three)")
+    parser.add_argument("--positions", type=int, default=None, help="per test set (200)")
+    parser.add_argument("--skip", type=int, default=None,
+                        help="skip the first N mistake-possible positions of each set (0)")
+    parser.add_argument("--sets", default=None, help="label files' names (all six)")
     parser.add_argument("--search-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a SearchConfig field of the agent (repeatable)")
     args = parser.parse_args()
     options = search_options(args.search_option)
+    if args.range and (args.positions, args.skip, args.sets) != (None, None, None):
+        raise SystemExit(f"--range {args.range} picks its own positions: drop --positions, "
+                         "--skip and --sets")
+    skip, limit = args.skip or 0, args.positions or 200
+    sets = args.sets.split(",") if args.sets else (
+        list(POSITION_RANGES[args.range].sets) if args.range else SETS)
     report: dict = {"agent": args.agent, "sims": args.sims, "seed": args.seed,
                     "rollout_weight": args.rollout_weight, "search_options": options,
-                    "skip": args.skip, "matches": {}, "mistakes": {}}
+                    "range": args.range, "skip": None if args.range else skip,
+                    "matches": {}, "mistakes": {}}
     for opponent in filter(None, args.opponents.split(",")):
         agent = with_search_options(
             make_agent(args.agent, CONNECT4, seed=args.seed, simulations=args.sims,
@@ -111,12 +144,17 @@ def main() -> None:
         agent = with_search_options(
             make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims,
                        rollout_weight=args.rollout_weight), options)
-        for name in filter(None, args.sets.split(",")):
+        for name in filter(None, sets):
             labels = args.pons / "labels" / f"{name}.tsv"
-            if labels.exists():
-                report["mistakes"][name] = mistake_rate(agent, labels, args.positions,
-                                                        args.skip)
-                print(json.dumps({name: report["mistakes"][name]}), flush=True)
+            if not labels.exists():
+                continue
+            try:
+                positions = (range_positions(labels, args.range) if args.range
+                             else window_positions(labels, limit, skip))
+            except UserError as error:
+                raise SystemExit(str(error)) from None
+            report["mistakes"][name] = mistake_rate(agent, positions)
+            print(json.dumps({name: report["mistakes"][name]}), flush=True)
     print(json.dumps(report))
 
 

@@ -344,3 +344,15 @@ def test_eval_reports_the_perfect_agents_fallback_on_the_command_line(tmp_path):
     row = next(line for line in table.stdout.splitlines() if line.startswith("fallback"))
     assert row.split()[1] == str(report["fallback"]["positions"])
     assert "solver ran out of time" in " ".join(table.stdout.split())
+
+
+def test_skip_and_limit_select_a_window_of_each_file(tmp_path):
+    path = tiny_tsv(tmp_path, TINY_ROWS)
+    positions = read_positions(CONNECT4, [path])
+    assert positions.window(1, 2).moves == tuple(r.split("\t")[0] for r in TINY_ROWS[1:3])
+    # Counting mistake-possible positions only: rows 1 and 4 of the four.
+    assert positions.window(1, None, mistake_possible_only=True).moves == ("12121",)
+    result = zeroplay("eval", "random", "--game", "connect4", "--positions", str(path),
+                      "--skip", "1", "--limit", "2", "--json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["overall"]["positions"] == 2

@@ -133,6 +133,13 @@ def _add_position_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--limit", type=_positive, default=None, metavar="N",
                         help="only the first N positions of each file (tic-tac-toe: in order "
                         "of ply)")
+    parser.add_argument("--skip", type=_non_negative, default=0, metavar="N",
+                        help="leave out the first N positions of each file (before --limit)")
+    parser.add_argument("--range", default=None, metavar="NAME",
+                        help="a named range of Pons' mistake-possible positions, with "
+                        "--positions naming Pons' labels: 'tune' (the first 200 of each set, "
+                        "which recipes were chosen by) or 'certify' (positions no tuning has "
+                        "seen); not with --skip or --limit")
     _add_sims(parser)
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 

@@ -112,11 +112,83 @@ class PositionSet:
 
     def head(self, limit: int) -> PositionSet:
         """The first ``limit`` positions of each set (label file)."""
-        rank = np.zeros(len(self), dtype=np.int64)
-        for index in range(len(self.set_names)):
-            members = self.set_index == index
-            rank[members] = np.arange(members.sum())
-        return self.take(np.flatnonzero(rank < limit))
+        return self.window(0, limit)
+
+    def window(self, skip: int, limit: int | None,
+               mistake_possible_only: bool = False) -> PositionSet:
+        """Of each set (label file), its positions after the first ``skip``, at most
+        ``limit`` (None: all); counting only mistake-possible ones when asked."""
+        return self.windows({name: (skip, limit) for name in self.set_names},
+                            mistake_possible_only)
+
+    def windows(self, windows: dict[str, tuple[int, int | None]],
+                mistake_possible_only: bool = False) -> PositionSet:
+        """Per set named in ``windows``, its ``(skip, limit)`` window as in ``window``; the
+        other sets are left out."""
+        eligible = (self.mistake_possible if mistake_possible_only
+                    else np.ones(len(self), dtype=np.bool_))
+        keep = np.zeros(len(self), dtype=np.bool_)
+        for index, name in enumerate(self.set_names):
+            if name not in windows:
+                continue
+            skip, limit = windows[name]
+            members = np.flatnonzero((self.set_index == index) & eligible)
+            keep[members[skip:None if limit is None else skip + limit]] = True
+        picked = self.take(np.flatnonzero(keep))
+        kept = [i for i, name in enumerate(self.set_names) if name in windows]
+        renumber = np.full(len(self.set_names), -1, dtype=np.int64)
+        renumber[kept] = np.arange(len(kept))
+        return replace(picked, set_index=renumber[picked.set_index],
+                       set_names=tuple(self.set_names[i] for i in kept))
+
+
+@dataclass(frozen=True)
+class PositionRange:
+    """Named positions of Pons' sets: per label file (by name), the mistake-possible
+    positions after its first ``skip``, ``count`` of them (``sets[name] = (skip, count)``)."""
+
+    description: str
+    sets: dict[str, tuple[int, int]]
+
+
+PONS_SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+# The one place these ranges are defined (``zeroplay eval --range``,
+# ``benchmarks/connect4_strength.py --range``). What has been seen, in mistake-possible
+# positions of each set: the first 200 of all six (the README's agent figures, by which
+# recipes were chosen; the raw figures' first 200 rows lie within them); every later one of
+# Begin-Medium, Begin-Hard and Middle-Medium (the search tuning of commit 62ad523, --skip 200
+# --positions 400: 302, 315 and 381, all there are); all of Middle-Easy (whole-set figures in
+# the README). So only End-Easy and Begin-Easy have positions that nothing has seen.
+POSITION_RANGES = {
+    "tune": PositionRange("the first 200 mistake-possible positions of each of Pons' six sets "
+                          "(recipes were chosen by them)",
+                          {name: (0, 200) for name in PONS_SETS}),
+    "certify": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) and "
+                             "Begin-Easy (Test_L1_R1), which no tuning has seen; the other "
+                             "sets have none left",
+                             {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
+}
+
+
+class PositionRangeError(UserError):
+    """A ``--range`` that names no range, or that the given label files do not hold."""
+
+
+def select_range(positions: PositionSet, name: str) -> PositionSet:
+    """The positions of the named range (``POSITION_RANGES``) among ``positions``, whose
+    label files are matched to the range's sets by name; ``PositionRangeError`` when the
+    name is unknown or none of the range's sets is among them."""
+    found = POSITION_RANGES.get(name)
+    if found is None:
+        raise PositionRangeError(f"--range {name}: expected one of "
+                                 f"{', '.join(POSITION_RANGES)}")
+    if not set(found.sets) & set(positions.set_names):
+        raise PositionRangeError(f"--range {name}: none of its label files "
+                                 f"({', '.join(found.sets)}.tsv) is among the positions "
+                                 f"({positions.description}); pass Pons' labels folder")
+    picked = positions.windows(dict(found.sets), mistake_possible_only=True)
+    return replace(picked, description=f"{positions.description}, range {name}: "
+                                       f"{found.description}")
 
 
 def _from_rows(game: Game, rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]],

@@ -15,17 +15,26 @@ from zeroplay.evaluation import (
     STAGES,
     Evaluation,
     MistakeCount,
+    PositionRangeError,
     PositionSet,
     evaluate_agent,
     load_positions,
+    select_range,
     stage_description,
 )
 
 
 def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:
-    """The position set ``--positions`` and ``--limit`` select."""
+    """The position set ``--positions`` with ``--skip`` and ``--limit``, or ``--range``,
+    select."""
+    skip, limit, named = args.skip, args.limit, args.range
+    if named is not None and (skip or limit):
+        raise PositionRangeError(f"--range {named} picks its own positions: drop --skip and "
+                                 "--limit")
     positions = load_positions(game, args.positions)
-    return positions.head(args.limit) if args.limit else positions
+    if named is not None:
+        return select_range(positions, named)
+    return positions.window(skip, limit) if skip or limit else positions
 
 
 def evaluate(spec: str, game: Game, positions: PositionSet, args: argparse.Namespace,
