@@ -112,11 +112,83 @@ class PositionSet:
 
     def head(self, limit: int) -> PositionSet:
         """The first ``limit`` positions of each set (label file)."""
-        rank = np.zeros(len(self), dtype=np.int64)
-        for index in range(len(self.set_names)):
-            members = self.set_index == index
-            rank[members] = np.arange(members.sum())
-        return self.take(np.flatnonzero(rank < limit))
+        return self.window(0, limit)
+
+    def window(self, skip: int, limit: int | None,
+               mistake_possible_only: bool = False) -> PositionSet:
+        """Of each set (label file), its positions after the first ``skip``, at most
+        ``limit`` (None: all); counting only mistake-possible ones when asked."""
+        return self.windows({name: (skip, limit) for name in self.set_names},
+                            mistake_possible_only)
+
+    def windows(self, windows: dict[str, tuple[int, int | None]],
+                mistake_possible_only: bool = False) -> PositionSet:
+        """Per set named in ``windows``, its ``(skip, limit)`` window as in ``window``; the
+        other sets are left out."""
+        eligible = (self.mistake_possible if mistake_possible_only
+                    else np.ones(len(self), dtype=np.bool_))
+        keep = np.zeros(len(self), dtype=np.bool_)
+        for index, name in enumerate(self.set_names):
+            if name not in windows:
+                continue
+            skip, limit = windows[name]
+            members = np.flatnonzero((self.set_index == index) & eligible)
+            keep[members[skip:None if limit is None else skip + limit]] = True
+        picked = self.take(np.flatnonzero(keep))
+        kept = [i for i, name in enumerate(self.set_names) if name in windows]
+        renumber = np.full(len(self.set_names), -1, dtype=np.int64)
+        renumber[kept] = np.arange(len(kept))
+        return replace(picked, set_index=renumber[picked.set_index],
+                       set_names=tuple(self.set_names[i] for i in kept))
+
+
+@dataclass(frozen=True)
+class PositionRange:
+    """Named positions of Pons' sets: per label file (by name), the mistake-possible
+    positions after its first ``skip``, ``count`` of them (``sets[name] = (skip, count)``)."""
+
+    description: str
+    sets: dict[str, tuple[int, int]]
+
+
+PONS_SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+# The one place these ranges are defined (``zeroplay eval --range``,
+# ``benchmarks/connect4_strength.py --range``). What has been seen, in mistake-possible
+# positions of each set: the first 200 of all six (the README's agent figures, by which
+# recipes were chosen; the raw figures' first 200 rows lie within them); every later one of
+# Begin-Medium, Begin-Hard and Middle-Medium (the search tuning of commit 62ad523, --skip 200
+# --positions 400: 302, 315 and 381, all there are); all of Middle-Easy (whole-set figures in
+# the README). So only End-Easy and Begin-Easy have positions that nothing has seen.
+POSITION_RANGES = {
+    "tune": PositionRange("the first 200 mistake-possible positions of each of Pons' six sets "
+                          "(recipes were chosen by them)",
+                          {name: (0, 200) for name in PONS_SETS}),
+    "certify": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) and "
+                             "Begin-Easy (Test_L1_R1), which no tuning has seen; the other "
+                             "sets have none left",
+                             {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
+}
+
+
+class PositionRangeError(UserError):
+    """A ``--range`` that names no range, or that the given label files do not hold."""
+
+
+def select_range(positions: PositionSet, name: str) -> PositionSet:
+    """The positions of the named range (``POSITION_RANGES``) among ``positions``, whose
+    label files are matched to the range's sets by name; ``PositionRangeError`` when the
+    name is unknown or none of the range's sets is among them."""
+    found = POSITION_RANGES.get(name)
+    if found is None:
+        raise PositionRangeError(f"--range {name}: expected one of "
+                                 f"{', '.join(POSITION_RANGES)}")
+    if not set(found.sets) & set(positions.set_names):
+        raise PositionRangeError(f"--range {name}: none of its label files "
+                                 f"({', '.join(found.sets)}.tsv) is among the positions "
+                                 f"({positions.description}); pass Pons' labels folder")
+    picked = positions.windows(dict(found.sets), mistake_possible_only=True)
+    return replace(picked, description=f"{positions.description}, range {name}: "
+                                       f"{found.description}")
 
 
 def _from_rows(game: Game, rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]],
@@ -308,12 +380,18 @@ def count_mistakes(mistakes: np.ndarray, possible: np.ndarray) -> MistakeCount:
 
 @dataclass
 class Evaluation:
-    """An agent's moves on a position set and its mistakes, overall, per stage, per set."""
+    """An agent's moves on a position set and its mistakes, overall, per stage, per set.
+
+    ``fallback`` (the ``perfect`` agent with a fallback only) marks the positions where the
+    solver ran out of time and the fallback agent moved: those are left out of ``overall``,
+    ``stages`` and ``sets``, which count perfect play only, and counted in
+    ``fallback_count`` instead."""
 
     agent: str
     positions: PositionSet
     chosen: np.ndarray  # the agent's move in each position
     seconds: float
+    fallback: np.ndarray | None = None  # bool per position: the fallback agent's move
     mistakes: np.ndarray = field(init=False)  # bool per position
 
     def __post_init__(self) -> None:
@@ -324,8 +402,24 @@ class Evaluation:
         self.mistakes = ~keeps  # an illegal move (an agent's bug) is a mistake too
 
     @property
+    def counted(self) -> np.ndarray:
+        """The positions ``overall``, ``stages`` and ``sets`` count: all but the fallback's."""
+        if self.fallback is None:
+            return np.ones(len(self.positions), dtype=np.bool_)
+        return ~self.fallback
+
+    @property
     def overall(self) -> MistakeCount:
-        return count_mistakes(self.mistakes, self.positions.mistake_possible)
+        counted = self.counted
+        return count_mistakes(self.mistakes[counted], self.positions.mistake_possible[counted])
+
+    @property
+    def fallback_count(self) -> MistakeCount | None:
+        """The fallback agent's moves and mistakes (None: the agent has no fallback)."""
+        if self.fallback is None:
+            return None
+        return count_mistakes(self.mistakes[self.fallback],
+                              self.positions.mistake_possible[self.fallback])
 
     @property
     def stages(self) -> dict[str, MistakeCount]:
@@ -336,8 +430,9 @@ class Evaluation:
         return self._split(self.positions.set_index, self.positions.set_names)
 
     def _split(self, labels: np.ndarray, names: Sequence[str]) -> dict[str, MistakeCount]:
-        possible = self.positions.mistake_possible
-        return {name: count_mistakes(self.mistakes[labels == i], possible[labels == i])
+        possible, counted = self.positions.mistake_possible, self.counted
+        return {name: count_mistakes(self.mistakes[(labels == i) & counted],
+                                     possible[(labels == i) & counted])
                 for i, name in enumerate(names)}
 
     def as_dict(self) -> dict:
@@ -347,6 +442,8 @@ class Evaluation:
                   "stages": {k: v.as_dict() for k, v in self.stages.items()}}
         if len(self.positions.set_names) > 1:
             result["sets"] = {k: v.as_dict() for k, v in self.sets.items()}
+        if self.fallback_count is not None:
+            result["fallback"] = self.fallback_count.as_dict()
         result["seconds"] = round(self.seconds, 3)
         return result
 
@@ -374,14 +471,25 @@ def evaluate_agent(agent: Agent, positions: PositionSet, batch: int = 128,
     ``agent.act``), so each position is searched from a fresh tree and a searching agent
     evaluates the leaves of the whole chunk together. The raw network (``PolicyAgent``) takes
     a fast path: batched network calls over all positions. ``progress(n)`` is called as
-    ``n`` more positions are done."""
-    from zeroplay.agents import PolicyAgent
+    ``n`` more positions are done. The ``perfect`` agent's moves where its solver ran out
+    of time are marked (``Evaluation.fallback``), so they are not counted as perfect play."""
+    from zeroplay.agents import PerfectAgent, PolicyAgent
 
     start = time.perf_counter()
+    fallback = None
     if isinstance(agent, PolicyAgent):
         chosen = network_moves(agent.evaluator, positions.game, positions)
         if progress:
             progress(len(positions))
+    elif isinstance(agent, PerfectAgent) and agent.fallback is not None:
+        chosen = np.zeros(len(positions), dtype=np.int64)
+        fallback = np.zeros(len(positions), dtype=np.bool_)
+        for first in range(0, len(positions), batch):
+            moves, proven = agent.act_proven(positions.states[first:first + batch])
+            chosen[first:first + len(moves)] = moves
+            fallback[first:first + len(moves)] = ~proven
+            if progress:
+                progress(len(moves))
     else:
         chosen = np.zeros(len(positions), dtype=np.int64)
         for first in range(0, len(positions), batch):
@@ -390,7 +498,7 @@ def evaluate_agent(agent: Agent, positions: PositionSet, batch: int = 128,
             chosen[first:first + len(states)] = agent.act(np.arange(len(states)), states)
             if progress:
                 progress(len(states))
-    return Evaluation(agent.name, positions, chosen, time.perf_counter() - start)
+    return Evaluation(agent.name, positions, chosen, time.perf_counter() - start, fallback)
 
 
 def raw_network_mistake_rate(evaluator: Evaluator, game: Game, positions: PositionSet) -> dict:
