@@ -38,6 +38,7 @@ from zeroplay.errors import UserError
 from zeroplay.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.runconfig import SelfPlayConfig
 from zeroplay.selfplay import Samples, SelfPlayStats, play_games
+from zeroplay.threads import prepare_child_processes
 
 
 class ActorError(UserError):
@@ -315,6 +316,7 @@ class ProcessActors(RemoteActors):
         self.selfplay = selfplay
         self.precision = precision
         self.context = multiprocessing.get_context("spawn")
+        prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
         self.published: tuple[int, str] | None = None
         self.actors: dict[int, _LocalActor] = {}
         for slot in range(workers):

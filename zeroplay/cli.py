@@ -372,6 +372,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        from zeroplay import threads
+
+        # Before torch loads (the commands import it): idle OpenMP threads must sleep, not
+        # spin, or a busy machine runs many times slower (issue 33).
+        threads.prepare_process()
         if args.command == "analyze":
             from zeroplay.commands.analyze import run
         elif args.command == "play":
@@ -390,6 +395,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.report import run
         else:
             parser.error(f"unknown command {args.command}")
+        if args.command != "report":  # report needs no torch
+            threads.set_torch_threads()
         return run(args)
     except UserError as error:
         print(f"zeroplay {args.command}: error: {error}", file=sys.stderr)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ from zeroplay.network import pick_device
 from zeroplay.run import Run
 from zeroplay.runconfig import load_config_file
 from zeroplay.runfolder import folder_lock
+from zeroplay.threads import torch_threads, usable_cores
 
 if TYPE_CHECKING:
     import torch
@@ -53,16 +53,19 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
 
 def _share_cores(actors: ActorSettings) -> None:
     """Leave the cores that actors on this machine use to them: a learner with one torch
-    thread a core besides would oversubscribe them (each process then runs several times
-    slower). An explicit OMP_NUM_THREADS wins; actors on a cluster are not counted."""
+    thread a usable core besides would oversubscribe them (each process then runs several
+    times slower). ZEROPLAY_THREADS or an explicit OMP_NUM_THREADS wins; actors on a
+    cluster are not counted."""
     local = actors.ray is None or actors.ray == ""
-    if not actors.remote or not local or "OMP_NUM_THREADS" in os.environ:
+    if not actors.remote or not local:
         return
-    import torch
-
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     busy = (actors.workers or max(1, cores - 1)) * actors.threads  # --ray's default count
-    torch.set_num_threads(max(1, cores - busy))
+    threads = torch_threads(reserved=busy, cores=cores)
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
 
 
 def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> str | None:

@@ -33,6 +33,7 @@ from zeroplay.pg.algorithms import (
 )
 from zeroplay.pg.config import PGConfig
 from zeroplay.pg.rollouts import play_against_pool, policy_and_value
+from zeroplay.threads import prepare_child_processes
 
 GRADIENT_TIMEOUT = 600.0  # seconds the learner waits for an actor before giving up
 POLL_SECONDS = 1.0  # how often a waiting learner looks for dead actors
@@ -90,6 +91,7 @@ class A3CActors:
 
     def __init__(self, game: Game, config: PGConfig, net: PolicyValueNet, iteration: int):
         self.context = mp.get_context("spawn")
+        prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
         self.game = game
         self.shared = net
         net.share_memory()
