@@ -96,7 +96,8 @@ def main() -> None:
     record = {"machine": machine(), "commit": commit(), "label": args.label,
               "hog": f"{cores} busy Python processes (one per usable core)",
               "environment": {name: os.environ[name] for name in
-                              ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "ZEROPLAY_THREADS")
+                              ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT",
+                               "ZEROPLAY_THREADS")
                               if name in os.environ},
               "command": " ".join([Path(sys.executable).name, *sys.argv]), "cases": {}}
     cases = args.cases.split(",")
