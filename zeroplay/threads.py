@@ -15,6 +15,13 @@ times over (issue 33). So:
   process; actors keep ``--actor-threads``), then an explicit ``OMP_NUM_THREADS`` (left to
   torch, as before), then the sizing above.
 
+The price: waking a sleeping thread costs more than a spinning one, so a quiet machine runs
+slower. On the 2-core AMD EPYC VM, ``eval checkpoints/connect4.pt --game connect4 --limit
+40`` took 10.8 and 13.3 s quiet with the passive policy against 5.9 s with
+``OMP_WAIT_POLICY=ACTIVE``, and 13.7 / 16.7 s against 34.1 s beside one busy process per
+core (``benchmarks/busy_machine.py``; docs/results/busy_machine.json). On a machine of
+your own, ``OMP_WAIT_POLICY=ACTIVE`` gives the quiet speed back.
+
 The Python interface (``import zeroplay``) sets none of this in the caller's process: a
 notebook's torch may already be loaded, and its thread settings are its own. Actor processes
 that it starts (``Run`` with actors, A3C) do get the passive wait policy, unless the caller's
