@@ -45,6 +45,7 @@ from zeroplay.errors import UserError
 from zeroplay.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.runconfig import SelfPlayConfig
 from zeroplay.selfplay import Samples, SelfPlayStats, play_games
+from zeroplay.threads import prepare_child_processes
 
 
 class ActorError(UserError):
@@ -504,6 +505,7 @@ class ProcessActors(RemoteActors):
         self.precision = precision
         self.context = multiprocessing.get_context("spawn")
         self.checkpoints: dict[int, str] = {}  # generation -> its checkpoint's path
+        prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
         self.actors: dict[int, _LocalActor] = {}
         for slot in range(workers):
             self._start(slot)
