@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import torch
 from evaluators import PerfectTicTacToe
+from tiny_runs import TINY
 
 from games import TICTACTOE
 from zeroplay import run as run_module
@@ -26,9 +27,7 @@ from zeroplay.perfect import solve_all
 from zeroplay.replay import ReplayBuffer, read_samples, window_size
 from zeroplay.run import Run, chained_elo, promotes
 from zeroplay.runconfig import (
-    EvaluationConfig,
     GatingConfig,
-    RunConfig,
     SelfPlayConfig,
     TrainingConfig,
     to_toml,
@@ -36,17 +35,6 @@ from zeroplay.runconfig import (
 from zeroplay.searcher import Searcher
 from zeroplay.selfplay import Samples, play_games
 from zeroplay.training import learning_rate
-
-TINY = RunConfig(
-    game="tictactoe",
-    iterations=3,
-    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
-    selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
-    training=TrainingConfig(batch_size=32, steps_per_iteration=5, window_min_positions=60,
-                            held_out_every=4),
-    gating=GatingConfig(games=4, simulations=8, opening_moves=0),
-    evaluation=EvaluationConfig(ground_truth_every=0),
-)
 
 
 def fake_samples(rows: int, games: int = 1) -> Samples:

@@ -14,30 +14,16 @@ from pathlib import Path
 
 import pytest
 import torch
+from tiny_runs import TINY
 
 from zeroplay.cli import main
 from zeroplay.network import NetworkConfig
 from zeroplay.replay import ReplayBuffer
 from zeroplay.run import Run
 from zeroplay.runconfig import (
-    EvaluationConfig,
-    GatingConfig,
-    RunConfig,
-    SelfPlayConfig,
-    TrainingConfig,
     to_toml,
 )
 
-TINY = RunConfig(
-    game="tictactoe",
-    iterations=3,
-    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
-    selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
-    training=TrainingConfig(batch_size=32, steps_per_iteration=5, window_min_positions=60,
-                            held_out_every=4),
-    gating=GatingConfig(games=4, simulations=8, opening_moves=0),
-    evaluation=EvaluationConfig(ground_truth_every=0),
-)
 PG_SETTINGS = {"network": {"blocks": 0, "channels": 8, "value_hidden": 8},
                "update": {"games_per_update": 16},
                "evaluation": {"every": 2, "random_games": 10, "perfect_games": 2},
