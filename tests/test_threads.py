@@ -68,9 +68,10 @@ def test_cgroup_v1_quota_is_read(tmp_path):
 
 
 def test_zeroplay_threads_wins_then_omp_num_threads_then_the_cores_left():
-    assert threads.torch_threads(environ={}, cores=4) == 4
-    assert threads.torch_threads(reserved=3, environ={}, cores=4) == 1
-    assert threads.torch_threads(reserved=9, environ={}, cores=4) == 1
+    assert threads.torch_threads(environ={}, cores=4, most=8) == 4
+    assert threads.torch_threads(reserved=3, environ={}, cores=4, most=8) == 1
+    assert threads.torch_threads(reserved=9, environ={}, cores=4, most=8) == 1
+    assert threads.torch_threads(environ={}, cores=4) == threads.AUTOMATIC_MOST_THREADS == 1
     assert threads.torch_threads(environ={"OMP_NUM_THREADS": "3"}, cores=4) is None
     both = {"OMP_NUM_THREADS": "3", threads.THREADS_ENV: "2"}
     assert threads.torch_threads(reserved=3, environ=both, cores=4) == 2
@@ -117,7 +118,9 @@ sys.exit(main(["eval", "random", "--game", "tictactoe"]))
 def test_the_command_line_sets_the_passive_policy_and_sizes_torch_from_usable_cores():
     policy, count = _run_cli(CLI_PROBE).split()
     assert policy == "PASSIVE"
-    assert int(count) == threads.usable_cores()
+    assert int(count) == min(threads.usable_cores(), threads.AUTOMATIC_MOST_THREADS)
+    # torch's own default (one thread a core) is not what the command line leaves
+    assert int(_run_cli(CLI_PROBE, ZEROPLAY_THREADS="2").split()[1]) == 2
 
 
 def test_the_command_line_keeps_the_user_settings():
@@ -133,6 +136,7 @@ def test_the_learner_leaves_the_local_actors_their_cores(monkeypatch):
     monkeypatch.delenv(threads.THREADS_ENV, raising=False)
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 4, 5})
     monkeypatch.setattr(threads, "cgroup_cpu_limit", lambda: 4.0)
+    monkeypatch.setattr(threads, "AUTOMATIC_MOST_THREADS", 8)  # sizing by cores alone
     before = torch.get_num_threads()
     try:
         selfplay._share_cores(ActorSettings(workers=1, threads=1))

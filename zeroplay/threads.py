@@ -8,19 +8,19 @@ times over (issue 33). So:
 * ``prepare_process`` (the command line's entry, before torch is imported) sets
   ``OMP_WAIT_POLICY=PASSIVE``, unless the user set it: OpenMP's idle threads then sleep
   instead of spinning. Spawned actor processes inherit it (``prepare_child_processes``).
-* ``torch_threads`` sizes torch's intra-op pool from the cores this process may use
-  (``usable_cores``: its CPU affinity, and a cgroup CPU quota where one is set), less the
-  cores that local actor processes take.
+* ``torch_threads`` gives each process one intra-op thread by default
+  (``AUTOMATIC_MOST_THREADS``: measured faster here quiet and busy alike), fewer than the
+  cores this process may use (``usable_cores``: its CPU affinity, and a cgroup CPU quota
+  where one is set) less those that local actor processes take, never fewer than one.
 * Overrides, strongest first: ``ZEROPLAY_THREADS`` (torch threads of the command's own
   process; actors keep ``--actor-threads``), then an explicit ``OMP_NUM_THREADS`` (left to
   torch, as before), then the sizing above.
 
-The price: waking a sleeping thread costs more than a spinning one, so a quiet machine runs
-slower. On the 2-core AMD EPYC VM, ``eval checkpoints/connect4.pt --game connect4 --limit
-40`` took 10.8 and 13.3 s quiet with the passive policy against 5.9 s with
-``OMP_WAIT_POLICY=ACTIVE``, and 13.7 / 16.7 s against 34.1 s beside one busy process per
-core (``benchmarks/busy_machine.py``; docs/results/busy_machine.json). On a machine of
-your own, ``OMP_WAIT_POLICY=ACTIVE`` gives the quiet speed back.
+Passive waits alone cost a quiet machine speed (waking a sleeping thread costs more than a
+spinning one): with two threads, ``eval checkpoints/connect4.pt --game connect4 --limit 40``
+took 10.8 and 13.3 s quiet passive against 5.9 s with ``OMP_WAIT_POLICY=ACTIVE`` on the
+2-core AMD EPYC VM (``benchmarks/busy_machine.py``; docs/results/busy_machine.json). One
+thread has no pool to wait in, which is why it is the default.
 
 The Python interface (``import zeroplay``) sets none of this in the caller's process: a
 notebook's torch may already be loaded, and its thread settings are its own. Actor processes
@@ -38,6 +38,13 @@ from pathlib import Path
 from zeroplay.errors import UserError
 
 THREADS_ENV = "ZEROPLAY_THREADS"
+# Torch threads a process takes by itself. One: zeroplay's networks are small and its search
+# runs in one compiled thread, so a second intra-op thread mostly waits. On the 2-core AMD
+# EPYC VM (benchmarks/busy_machine.py, 2026-12-19, one run each) one thread with OpenMP's
+# default waits took eval 9.3 s quiet and 12.9 s beside the hog, tic-tac-toe training 11.4 s
+# and 23.1 s, against 13.8 / 17.3 s and 20.2 / 28.9 s for two passive threads and 8.9 / 32.8 s
+# and 14.1 / 50.4 s for two spinning ones. ``ZEROPLAY_THREADS`` asks for more.
+AUTOMATIC_MOST_THREADS = 1
 CGROUP_ROOT = Path("/sys/fs/cgroup")
 PROC_CGROUP = Path("/proc/self/cgroup")
 
@@ -124,18 +131,19 @@ def thread_override(environ: MutableMapping[str, str] = os.environ) -> int | Non
 
 
 def torch_threads(reserved: int = 0, environ: MutableMapping[str, str] = os.environ,
-                  cores: int | None = None) -> int | None:
+                  cores: int | None = None, most: int | None = None) -> int | None:
     """Torch's intra-op threads for this process when ``reserved`` of the usable cores are
     left to other processes of the same run (local actors): ``ZEROPLAY_THREADS`` if set;
     None (leave torch alone) under an explicit ``OMP_NUM_THREADS``; else the cores left,
-    at least 1."""
+    at least 1 and at most ``most`` (default ``AUTOMATIC_MOST_THREADS``)."""
     override = thread_override(environ)
     if override is not None:
         return override
     if environ.get("OMP_NUM_THREADS", "").strip():
         return None
     cores = usable_cores() if cores is None else cores
-    return max(1, cores - reserved)
+    most = AUTOMATIC_MOST_THREADS if most is None else most
+    return max(1, min(most, cores - reserved))
 
 
 def set_torch_threads(reserved: int = 0) -> int:
