@@ -444,6 +444,21 @@ class RemoteActors:
         raise NotImplementedError
 
     def _assign(self) -> None:
+        """Give each idle actor the next batch of the plan, with its deadline (under the
+        lock; ``self.actors`` is the back-end's)."""
+        for actor in self.actors.values():
+            if actor.batch is not None:
+                continue
+            batch = self.collector.take()
+            if batch is None:
+                return
+            now = time.monotonic()
+            actor.batch, actor.sent = batch, now
+            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
+            self._send(actor, batch)
+
+    def _send(self, actor, batch) -> None:
+        """Hand ``batch`` to ``actor`` (the back-end's way)."""
         raise NotImplementedError
 
 
@@ -531,20 +546,11 @@ class ProcessActors(RemoteActors):
     def _drop_networks(self, keep: set[int]) -> None:
         self.checkpoints = {g: path for g, path in self.checkpoints.items() if g in keep}
 
-    def _assign(self) -> None:
-        for actor in self.actors.values():
-            if actor.batch is not None:
-                continue
-            batch = self.collector.take()
-            if batch is None:
-                return
-            now = time.monotonic()
-            actor.batch, actor.sent = batch, now
-            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
-            # One that is dead: its sentinel says so, and its batch goes back then.
-            with contextlib.suppress(OSError):
-                actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
-                                 self.checkpoints[batch.generation], batch.seed))
+    def _send(self, actor: _LocalActor, batch) -> None:
+        # One that is dead: its sentinel says so, and its batch goes back then.
+        with contextlib.suppress(OSError):
+            actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
+                             self.checkpoints[batch.generation], batch.seed))
 
     def _receive(self) -> None:
         """Take the actors' batches, give them new ones, and replace the dead, the silent

@@ -120,20 +120,11 @@ class RayActors(RemoteActors):
     def _drop_networks(self, keep: set[int]) -> None:
         self.networks = {g: ref for g, ref in self.networks.items() if g in keep}
 
-    def _assign(self) -> None:
-        for actor in self.actors.values():
-            if actor.batch is not None:
-                continue
-            batch = self.collector.take()
-            if batch is None:
-                return
-            crash = self.crash_at == f"{actor.slot}:{actor.played}" and actor.start == 0
-            actor.played += 1
-            now = time.monotonic()
-            actor.batch, actor.sent = batch, now
-            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
-            actor.result = actor.handle.play.remote(
-                batch.generation, self.networks[batch.generation], batch.seed, crash)
+    def _send(self, actor: _RayActor, batch) -> None:
+        crash = self.crash_at == f"{actor.slot}:{actor.played}" and actor.start == 0
+        actor.played += 1
+        actor.result = actor.handle.play.remote(
+            batch.generation, self.networks[batch.generation], batch.seed, crash)
 
     def _dispatch(self) -> None:
         """Take results, give idle actors the next batches, replace the lost and the
