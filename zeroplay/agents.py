@@ -264,7 +264,7 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     """A checkpoint as an agent: PUCT (or ``search="gumbel"``: Gumbel) search guided by the
     network (its leaf values mixed with random playouts by ``rollout_weight``), or the raw
     policy (``simulations == 0``)."""
-    from zeroplay.checkpoint import CheckpointError, load_checkpoint
+    from zeroplay.checkpoint import CheckpointError, is_shipped_name, load_checkpoint
     from zeroplay.config import SearchConfig
     from zeroplay.evaluators import MixedEvaluator
     from zeroplay.network import NetworkEvaluator
@@ -274,7 +274,9 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     except CheckpointError as error:
         raise AgentSpecError(str(error)) from None
     evaluator = NetworkEvaluator(net)
-    name = f"{Path(path).name}"
+    name = Path(path).name
+    if is_shipped_name(name) and not Path(path).is_file():
+        name = name.removesuffix(".pt") + ".pt"  # "tictactoe": the shipped tictactoe.pt
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
     sims = simulations or game.agent_defaults.simulations
@@ -330,7 +332,9 @@ def make_agent(
             f"--rollout-weight {rollout_weight:g}: expected a number from 0 to 1")
     if search is not None and search not in SEARCH_MODES:
         raise AgentSpecError(f"--search {search}: expected one of {', '.join(SEARCH_MODES)}")
-    if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
+    from zeroplay.checkpoint import is_shipped_name
+
+    if spec.endswith(".pt") or "/" in spec or Path(spec).is_file() or is_shipped_name(spec):
         return network_agent(spec, game, seed, simulations, rollout_weight, search)
     if spec == "random":
         return RandomAgent(game, seed)

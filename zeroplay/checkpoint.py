@@ -23,6 +23,40 @@ class CheckpointError(UserError):
     """A file that is not a usable checkpoint (reported to the user in one line)."""
 
 
+def shipped_names() -> list[str]:
+    """The names of the networks this install ships (``checkpoints/<name>.pt``), e.g.
+    ``["connect4", "tictactoe"]``."""
+    from importlib import resources
+
+    import checkpoints
+
+    return sorted(entry.name.removesuffix(".pt") for entry in resources.files(checkpoints)
+                  .iterdir() if entry.name.endswith(".pt"))
+
+
+def is_shipped_name(spec: str) -> bool:
+    """Whether ``spec`` names a shipped network (``connect4`` or ``connect4.pt``)."""
+    return "/" not in spec and spec.removesuffix(".pt") in shipped_names()
+
+
+def resolve_checkpoint(name_or_path: str | Path) -> Path:
+    """The checkpoint file ``name_or_path`` names: that file when it exists, else the shipped
+    network of that name (``connect4``, ``connect4.pt``: found in the installed package, from
+    any directory); ``CheckpointError`` naming the shipped ones when neither."""
+    from checkpoints import shipped_checkpoint
+
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    if is_shipped_name(str(name_or_path)):
+        shipped = shipped_checkpoint(str(name_or_path).removesuffix(".pt"))
+        if shipped is not None:
+            return shipped
+    names = ", ".join(shipped_names()) or "none in this install"
+    raise CheckpointError(f"{name_or_path}: no such checkpoint file, nor a shipped network "
+                          f"(shipped: {names})")
+
+
 def save_checkpoint(path: Path, net: PolicyValueNet, generation: int, step: int,
                     extra: dict | None = None) -> None:
     payload = {
@@ -40,14 +74,13 @@ def save_checkpoint(path: Path, net: PolicyValueNet, generation: int, step: int,
 
 def load_checkpoint(path: str | Path | bytes, game: Game | None = None,
                     device: torch.device | str = "cpu") -> tuple[PolicyValueNet, dict]:
-    """The network and metadata in ``path`` (or a checkpoint file's bytes, as Ray's actors
-    receive it); ``CheckpointError`` for anything else."""
+    """The network and metadata in ``path`` (a file, a shipped network's name as
+    ``resolve_checkpoint`` takes it, or a checkpoint file's bytes, as Ray's actors receive
+    it); ``CheckpointError`` for anything else."""
     if isinstance(path, bytes):
         source, path = io.BytesIO(path), "<checkpoint bytes>"
     else:
-        path = source = Path(path)
-        if not path.is_file():
-            raise CheckpointError(f"{path}: no such checkpoint file")
+        path = source = resolve_checkpoint(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # torch warns about old pickle protocols

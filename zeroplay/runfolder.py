@@ -69,10 +69,8 @@ def folder_lock(folder: Path, command: str = "selfplay") -> Iterator[None]:
     with the process, kill -9 included). A folder made here and left empty (the run was
     refused) is removed again."""
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise RunFolderError(f"{folder} is a file, not a run folder")
     made = not folder.exists()
-    folder.mkdir(parents=True, exist_ok=True)
+    require_writable_folder(folder)
     handle = os.open(folder, os.O_RDONLY)
     try:
         try:
@@ -87,6 +85,46 @@ def folder_lock(folder: Path, command: str = "selfplay") -> Iterator[None]:
                 folder.rmdir()
     finally:
         os.close(handle)
+
+
+def require_writable_folder(folder: Path) -> None:
+    """Make ``folder`` if it is not there, and make sure this process can write in it: a
+    ``RunFolderError`` in one line now, rather than an errno after an iteration's work. A
+    file is written and removed to find out (permissions, ACLs and read-only mounts alike;
+    ``os.access`` misses the last). A folder made here that cannot be written is removed."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise RunFolderError(f"{folder} is a file, not a run folder")
+    made = not folder.exists()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise RunFolderError(f"{folder}: cannot make the run folder "
+                             f"({error.strerror or error})") from None
+    probe = folder / f".writable.tmp{os.getpid()}"  # a temporary name: cleaned up as such
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        probe.unlink()
+    except OSError as error:
+        if made:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise RunFolderError(f"{folder}: cannot write in the run folder "
+                             f"({error.strerror or error})") from None
+
+
+def target_iteration(requested: int | None, configured: int, done: int, folder: Path,
+                     flag: str = "--iterations") -> int:
+    """The iteration a resumed command trains to: ``requested`` (``--iterations``), else the
+    configuration's. A run already past it is refused in one line (training on to an
+    iteration behind it would silently do nothing)."""
+    target = requested or configured
+    if target < done:
+        asked = (f"{flag} {target}" if requested
+                 else f"its configured {target} iterations")
+        raise RunFolderError(f"{folder} holds a run already at iteration {done}, past "
+                             f"{asked}; pass {flag} N with N > {done} to train on")
+    return target
 
 
 def fsync_directory(folder: Path) -> None:

@@ -65,7 +65,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _train(session, args: argparse.Namespace, folder: Path) -> int:
-    target = args.iterations or session.target
+    from zeroplay.runfolder import target_iteration
+
+    target = target_iteration(args.iterations, session.target, session.iteration, folder)
+    if session.config.algo == "alphago":  # its stages fix its length (PGRun.run)
+        target = min(target, session.target)
+    if target == session.iteration:
+        print(f"{folder} holds a run already at iteration {target}: nothing to do (pass "
+              f"--iterations N with N > {target} to train on)")
+        return 0
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
         limit = f", or {args.minutes:g} minutes" if args.minutes else ""

@@ -32,8 +32,16 @@ def run(args: argparse.Namespace) -> int:
     for path in paths:
         if path.is_dir():
             raise UserError(f"{path}: a folder; give one run folder alone, or checkpoint files")
-        if not path.is_file():
-            raise UserError(f"{path}: no such file or folder")
+    from zeroplay.checkpoint import CheckpointError, resolve_checkpoint, shipped_names
+
+    # Files, or shipped networks' names (e.g. tictactoe), each labelled by its file's name.
+    try:
+        paths = [resolve_checkpoint(path) for path in paths]
+    except CheckpointError:
+        missing = next(p for p in paths if not p.is_file() and p.name.removesuffix(".pt")
+                       not in shipped_names())
+        raise UserError(f"{missing}: no such run folder, checkpoint file or shipped network "
+                        f"(shipped: {', '.join(shipped_names())})") from None
     if args.game is None:
         raise UserError("checkpoints need --game")
     from zeroplay.commands.eval import evaluate, format_table, positions_for

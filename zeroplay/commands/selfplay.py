@@ -9,11 +9,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from zeroplay.actors import ActorSettings
+from zeroplay.checkpoint import resolve_checkpoint
 from zeroplay.errors import UserError
 from zeroplay.network import pick_device
 from zeroplay.run import Run
 from zeroplay.runconfig import load_config_file
-from zeroplay.runfolder import folder_lock
+from zeroplay.runfolder import folder_lock, target_iteration
 from zeroplay.threads import torch_threads, usable_cores
 
 if TYPE_CHECKING:
@@ -39,6 +40,13 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
             raise UserError(f"--{flag.replace('_', '-')} needs --workers or --ray")
     if args.ray is None and (args.actor_cpus != 1.0 or args.actor_gpus != 0.0):
         raise UserError("--actor-cpus and --actor-gpus are for Ray actors (--ray)")
+    if args.ray is not None:  # now, before the run folder is made, not at the first iteration
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            from zeroplay.ray_actors import INSTALL_HINT
+
+            raise UserError(INSTALL_HINT) from None
     device = args.actor_device or ("cuda" if args.actor_gpus > 0 else "cpu")
     if device != "cpu" and not remote:
         raise UserError("--actor-device needs --workers or --ray (without them, --device "
@@ -101,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     if config is None and args.override_config:
         raise UserError("--override-config needs --config FILE, the configuration to apply")
     device = pick_device(args.device)
-    init = Path(args.init) if args.init else None
+    # A file, or a shipped network's name (e.g. tictactoe), found before the folder is made.
+    init = resolve_checkpoint(args.init) if args.init else None
     actors = actor_settings(args)
     _share_cores(actors)
     # Held before anything is read or written (a new run's folder is made for it), so that
@@ -117,7 +126,17 @@ def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | No
            device, actors: ActorSettings) -> int:
     if init is not None and session.iteration > 0:
         print(f"note: {folder} already holds a run; --init is ignored", file=sys.stderr)
-    target = args.iterations or session.config.iterations
+    try:
+        target = target_iteration(args.iterations, session.config.iterations,
+                                  session.iteration, folder)
+    except UserError:
+        session.close()
+        raise
+    if target == session.iteration:
+        session.close()
+        print(f"{folder} holds a run already at iteration {target}: nothing to do (pass "
+              f"--iterations N with N > {target} to train on)")
+        return 0
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
         print(f"{verb} {session.config.game} run in {folder} at iteration "
