@@ -182,6 +182,9 @@ def test_an_unknown_checkpoint_name_lists_the_shipped_ones(tmp_path, monkeypatch
     assert main(["eval", "chess.pt", "--game", "tictactoe", "--sims", "0"]) == 2
     err = one_line_error(capsys)
     assert "chess.pt" in err and "connect4" in err and "tictactoe" in err
+    assert main(["eval", "chess", "--game", "tictactoe", "--sims", "0"]) == 2
+    err = one_line_error(capsys)
+    assert "unknown agent 'chess'" in err and "shipped network: connect4, tictactoe" in err
     assert main(["selfplay", "--game", "tictactoe", "--run", str(tmp_path / "run"),
                  "--init", "chess", *CPU]) == 2
     assert "connect4" in one_line_error(capsys)

@@ -357,4 +357,7 @@ def make_agent(
         # the checkpoint); a bare "mcts" takes --sims, or 1000.
         return rollout_mcts(game, int(count) if count else (simulations or 1000), seed,
                             search)
-    raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP})")
+    from zeroplay.checkpoint import shipped_names
+
+    raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP}, or a shipped "
+                         f"network: {', '.join(shipped_names())})")
