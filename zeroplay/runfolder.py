@@ -66,11 +66,11 @@ def interrupts_deferred() -> Iterator[None]:
 def folder_lock(folder: Path, command: str = "selfplay") -> Iterator[None]:
     """Hold the run folder for one command, making it first if it is not there: a second
     command on the same folder stops with one line before it writes anything (the lock goes
-    with the process, kill -9 included). A folder made here and left empty (the run was
-    refused) is removed again."""
+    with the process, kill -9 included), and so does a folder that cannot be made or
+    written in. A folder made here and left empty (the run was refused) is removed again."""
     folder = Path(folder)
     made = not folder.exists()
-    require_writable_folder(folder)
+    make_folder(folder)
     handle = os.open(folder, os.O_RDONLY)
     try:
         try:
@@ -79,6 +79,7 @@ def folder_lock(folder: Path, command: str = "selfplay") -> Iterator[None]:
             raise RunFolderError(f"{folder} is in use by another zeroplay {command}; wait "
                                  "for it, or stop it (Ctrl-C) first") from None
         try:
+            require_writable(folder)  # under the lock: no other command cleans up its probe
             yield
         finally:
             if made and not any(folder.iterdir()):
@@ -87,30 +88,30 @@ def folder_lock(folder: Path, command: str = "selfplay") -> Iterator[None]:
         os.close(handle)
 
 
-def require_writable_folder(folder: Path) -> None:
-    """Make ``folder`` if it is not there, and make sure this process can write in it: a
-    ``RunFolderError`` in one line now, rather than an errno after an iteration's work. A
-    file is written and removed to find out (permissions, ACLs and read-only mounts alike;
-    ``os.access`` misses the last). A folder made here that cannot be written is removed."""
+def make_folder(folder: Path) -> None:
+    """Make the run folder (and its parents) if it is not there; a ``RunFolderError`` in one
+    line when that cannot be (a file there, a parent that is a file, ``/proc/...``)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise RunFolderError(f"{folder} is a file, not a run folder")
-    made = not folder.exists()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise RunFolderError(f"{folder}: cannot make the run folder "
                              f"({error.strerror or error})") from None
-    probe = folder / f".writable.tmp{os.getpid()}"  # a temporary name: cleaned up as such
+
+
+def require_writable(folder: Path) -> None:
+    """A ``RunFolderError`` in one line now when this process cannot write in ``folder``,
+    rather than an errno after an iteration's work. A file is made and removed to find out
+    (permissions, ACLs and read-only mounts alike; ``os.access`` misses the last)."""
+    probe = Path(folder) / f".writable.tmp{os.getpid()}"  # a temporary file's name
     try:
         os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-        probe.unlink()
     except OSError as error:
-        if made:
-            with contextlib.suppress(OSError):
-                folder.rmdir()
         raise RunFolderError(f"{folder}: cannot write in the run folder "
                              f"({error.strerror or error})") from None
+    probe.unlink()
 
 
 def target_iteration(requested: int | None, configured: int, done: int, folder: Path,
