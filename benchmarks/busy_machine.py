@@ -5,15 +5,16 @@ machine 20-60x slower; a fair share of the cores would cost about 2x).
     PYTHONPATH=. python benchmarks/busy_machine.py docs/results/busy_machine.json
         [--limit 40] [--iterations 3] [--cases eval,train,train-workers1] [--label TEXT]
 
-The record is appended to the file's "runs" (so one file holds before and after a change).
+The record (docs/results/README.md) is appended to the file's "records", so one file holds
+before and after a change.
 
 Cases: ``eval`` (the shipped Connect Four network on the first --limit shipped positions),
 ``train`` (tic-tac-toe from scratch for --iterations, self-play in the learner's process)
 and ``train-workers1`` (the same with ``--workers 1``: a learner and one actor process).
 Each is timed quiet, then beside the hog; the record has, per case and condition, the wall
 and user CPU seconds of the command (its finished child processes included) and the ratio
-busy/quiet. Run from the repository root with nothing else heavy running; the JSON also
-holds the machine (lscpu's model name, usable cores), the commit and the commands.
+busy/quiet. Run from the repository root with nothing else heavy running; the record also
+holds the machine (the CPU model, cores, usable cores), the commit, the date and the commands.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from zeroplay.records import make_record, write_record
 
 CASES = ("eval", "train", "train-workers1")
 
@@ -64,25 +67,6 @@ def stop_hog(hog: list[subprocess.Popen]) -> None:
         process.wait()
 
 
-def machine() -> dict:
-    model = "unknown"
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next(line.split(":", 1)[1].strip() for line in lscpu.splitlines()
-                     if line.startswith("Model name"))
-    except (OSError, StopIteration):
-        pass
-    return {"model": model, "cpu_count": os.cpu_count(),
-            "usable_cores": len(os.sched_getaffinity(0))}
-
-
-def commit() -> str:
-    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True)
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True).stdout.strip()
-    return head.stdout.strip() + (" (with uncommitted changes)" if dirty else "")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("out", type=Path, help="the JSON record to write")
@@ -93,13 +77,14 @@ def main() -> None:
     parser.add_argument("--label", default="", help="a note kept in the record")
     args = parser.parse_args()
     cores = len(os.sched_getaffinity(0))
-    record = {"machine": machine(), "commit": commit(), "label": args.label,
-              "hog": f"{cores} busy Python processes (one per usable core)",
-              "environment": {name: os.environ[name] for name in
-                              ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT",
-                               "ZEROPLAY_THREADS")
-                              if name in os.environ},
-              "command": " ".join([Path(sys.executable).name, *sys.argv]), "cases": {}}
+    record = make_record(
+        "busy-machine", figures={"cases": {}},
+        sample={"runs_per_condition": 1,
+                "hog": f"{cores} busy Python processes (one per usable core)"},
+        command=[Path(sys.executable).name, *sys.argv], label=args.label,
+        environment={name: os.environ[name] for name in
+                     ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "ZEROPLAY_THREADS")
+                     if name in os.environ})
     cases = args.cases.split(",")
     for case in cases:
         if case not in CASES:
@@ -123,12 +108,10 @@ def main() -> None:
         results["ratio"] = round(results["busy"]["wall_seconds"]
                                  / results["quiet"]["wall_seconds"], 2)
         results["command"] = " ".join(case_command(case, args, Path("RUN"))[1:])
-        record["cases"][case] = results
+        record["figures"]["cases"][case] = results
     # The file keeps every run (e.g. before and after a change), newest last.
-    runs = json.loads(args.out.read_text())["runs"] if args.out.exists() else []
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"runs": [*runs, record]}, indent=2) + "\n")
-    print(json.dumps(record["cases"], indent=2))
+    write_record(args.out, record)
+    print(json.dumps(record["figures"]["cases"], indent=2))
 
 
 if __name__ == "__main__":
