@@ -3,14 +3,15 @@ same run, one after another, each from scratch in a fresh folder.
 
     python benchmarks/actors_throughput.py [--game tictactoe] [--workers 2]
         [--modes inprocess,workers,ray] [--iterations N] [--config FILE] [--out DIR]
-        [--learner-threads 1]
+        [--learner-threads 1] [--record docs/results/actors_throughput.json]
 
 For every mode: the wall time of the whole command (process start to exit, Ray's start
 included), positions made (self-play samples) and used (drawn for training) a second over
 the iterations, the actors' own positions a second, and the final network's raw mistakes
 on the game's labelled positions. For tic-tac-toe, also the raw policy against ``perfect``
 over 200 games. Run from the repository root with ``PYTHONPATH=.``; run nothing else
-heavy meanwhile. Measured figures: README, "Actors".
+heavy meanwhile. ``--record PATH`` appends the runs as a record (docs/results/README.md);
+the figures are in docs/RESULTS.md, "Actors".
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from zeroplay.errors import UserError
+from zeroplay.records import make_record, write_record
 
 MODES = {"inprocess": [], "workers": ["--workers", "{n}"], "ray": ["--ray", "--workers", "{n}"]}
 
@@ -63,6 +67,36 @@ def run_mode(mode: str, args: argparse.Namespace, folder: Path) -> dict:
     return result
 
 
+def mode_name(mode: str, workers: int) -> str:
+    return {"inprocess": "in-process", "workers": f"`--workers {workers}`",
+            "ray": f"`--ray --workers {workers}`"}[mode]
+
+
+def actors_record(results: list[dict], game: str, learner_threads: int, workers: int) -> dict:
+    """The record of a run's modes, a table row each."""
+    runs = []
+    for result in results:
+        outcome = []
+        truth = result.get("ground_truth")
+        if truth:
+            outcome.append(f"{truth['mistakes']:,} of {truth['positions']:,} raw mistakes")
+        versus = result.get("vs_perfect")
+        if versus:
+            outcome.append(f"{versus['wins']}-{versus['draws']}-{versus['losses']} "
+                           "against `perfect`")
+        runs.append({"run": f"{game}, {mode_name(result['mode'], workers)}",
+                     "learner_threads": learner_threads,
+                     "wall_seconds": result["wall_seconds"], "games": result["games"],
+                     "iterations": result["iterations"],
+                     "made_per_second": result["made_per_second"],
+                     "used_per_second": result["used_per_second"],
+                     "per_actor": result["actor_positions_per_second"],
+                     "result": "; ".join(outcome)})
+    sample = {"runs": 1, "configuration": "the game's default, from scratch",
+              "made_used": "positions a second over the iterations"}
+    return make_record("actors-throughput", {"runs": runs}, sample)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--game", default="tictactoe")
@@ -72,12 +106,15 @@ def main() -> None:
     parser.add_argument("--config", default=None)
     parser.add_argument("--learner-threads", type=int, default=1)
     parser.add_argument("--out", default=None, help="keep the run folders here")
+    parser.add_argument("--record", default=None, help="append a record to this file")
     args = parser.parse_args()
+    results = []
     root = Path(args.out or tempfile.mkdtemp(prefix="zeroplay-actors-"))
     for mode in args.modes.split(","):
         folder = root / mode
         shutil.rmtree(folder, ignore_errors=True)
         result = run_mode(mode, args, folder)
+        results.append(result)
         truth = result["ground_truth"]
         line = (f"{mode:9s}  wall {result['wall_seconds']:6.1f} s  {result['iterations']} "
                 f"iterations, {result['games']} games  made {result['made_per_second']:7.1f}/s"
@@ -93,6 +130,12 @@ def main() -> None:
         print(json.dumps(result), file=sys.stderr)
     if not args.out:
         shutil.rmtree(root)
+    if args.record:
+        try:
+            write_record(Path(args.record), actors_record(results, args.game,
+                                                          args.learner_threads, args.workers))
+        except UserError as error:
+            raise SystemExit(str(error)) from None
 
 
 if __name__ == "__main__":

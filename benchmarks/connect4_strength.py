@@ -3,7 +3,7 @@
     python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N] [--seed S]
         [--rollout-weight W] [--search-option KEY=VALUE ...]
         [--pons DIR] [--range tune|certify | --positions 200 --skip 0 --sets NAME,...]
-        [--opponents mcts:1000,random]
+        [--opponents mcts:1000,random] [--record docs/results/NAME.json [--label TEXT]]
 
 Matches: 100 games against each opponent (colours alternate, 2-move random openings). The 50
 colour-swapped pairs cover nearly all 49 two-move openings (49 with seed 0, 48 with seeds 1
@@ -22,7 +22,8 @@ tuning has seen, which targets are certified on. Otherwise ``--skip N`` starts a
 first N mistake-possible positions of each set, ``--positions`` counts them and ``--sets``
 picks sets. ``--search-option c_puct=2.5`` (repeatable) overrides a field of the checkpoint
 agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``; tune only on positions outside
-``certify``.
+``certify``. ``--record PATH`` appends the figures as a record (docs/results/README.md) to
+PATH: ``shipped_strength.json`` or ``network_strength.json``, whose tables show it.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from zeroplay.evaluation import (
     read_positions,
     select_range,
 )
+from zeroplay.records import experiment_of, make_record, write_record
 from zeroplay.runconfig import ConfigError, typed_settings
 
 SETS = PONS_SETS
@@ -102,6 +104,30 @@ def with_search_options(agent, options: dict):
     return agent
 
 
+def strength_record(experiment: str, report: dict, games: int, label: str) -> dict:
+    """The record of one run's report: each Pons set's positions and mistakes, and each
+    match's W-D-L (the strength tables compute rates and intervals from them)."""
+    if report["range"]:
+        selection = {"range": report["range"],
+                     "range_meaning": POSITION_RANGES[report["range"]].description}
+    else:
+        positions = {item["positions"] for item in report["mistakes"].values()}
+        selection = {"range": f"{'/'.join(map(str, sorted(positions)))} mistake-possible "
+                              f"positions a set after the first {report['skip']}"}
+    figures = {**selection,
+               "sets": {name: {"positions": item["positions"], "mistakes": item["mistakes"]}
+                        for name, item in report["mistakes"].items()},
+               "matches": {opponent: {key: result[key] for key in
+                                      ("wins", "draws", "losses", "independent_games")}
+                           for opponent, result in report["matches"].items()},
+               "agent": {key: report[key] for key in
+                         ("agent", "sims", "rollout_weight", "search_options")}}
+    sample = {"positions": sum(item["positions"] for item in report["mistakes"].values()),
+              "games_per_opponent": games, "seed": report["seed"],
+              "openings": "2-move random, colours alternating", "interval": "Wilson 95%"}
+    return make_record(experiment, figures, sample, label=label)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("agent")
@@ -119,6 +145,11 @@ def main() -> None:
     parser.add_argument("--sets", default=None, help="label files' names (all six)")
     parser.add_argument("--search-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a SearchConfig field of the agent (repeatable)")
+    parser.add_argument("--record", type=Path, default=None,
+                        help="append the figures as a record to this file (e.g. "
+                             "docs/results/shipped_strength.json)")
+    parser.add_argument("--label", default=None,
+                        help="the record's row name (default: the agent and its settings)")
     args = parser.parse_args()
     options = search_options(args.search_option)
     if args.range and (args.positions, args.skip, args.sets) != (None, None, None):
@@ -156,6 +187,16 @@ def main() -> None:
             report["mistakes"][name] = mistake_rate(agent, positions)
             print(json.dumps({name: report["mistakes"][name]}), flush=True)
     print(json.dumps(report))
+    if args.record:
+        label = args.label or " ".join(
+            [args.agent] + [f"--{key.replace('_', '-')} {report[key]}"
+                            for key in ("sims", "rollout_weight") if report[key] is not None]
+            + [f"--search-option {key}={value}" for key, value in options.items()])
+        try:
+            write_record(args.record, strength_record(experiment_of(args.record), report,
+                                                      args.games, label))
+        except UserError as error:
+            raise SystemExit(str(error)) from None
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
     python benchmarks/gumbel_vs_puct.py [--checkpoint checkpoints/connect4.pt] [--games 200]
         [--pairings 32:32,64:200] [--rollout-weight 0] [--seed 0] [--opening-moves N] [--json]
+        [--record docs/results/gumbel_vs_puct.json --label NETWORK]
 
 Each pairing ``G:P`` plays Gumbel at G simulations a move (agent A) against PUCT at P
 (agent B): ``--games`` games, colours alternating, each colour-swapped pair from its own
@@ -9,7 +10,8 @@ random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L). Ope
 2 moves, or the fewest above that with one for every pair (3 for 200 games: Connect Four has
 only 49 of 2 moves, and both agents are deterministic, so repeated openings repeat games).
 Run from the repository root with it first on the path (``PYTHONPATH=.``) when another copy
-of zeroplay is installed.
+of zeroplay is installed. ``--record PATH`` appends the matches as a record
+(docs/results/README.md), a row each in docs/RESULTS.md's Gumbel table.
 
 Measured 2026-12-15 (2-move openings; Gumbel then sampled its move, so a repeated opening
 need not have repeated a game) on a 2-core CPU VM shared with other jobs (times drift with
@@ -37,6 +39,8 @@ import time
 from games import CONNECT4
 from zeroplay.agents import make_agent
 from zeroplay.arena import MatchResult, describe_repeats, opening_moves_for, play_match
+from zeroplay.errors import UserError
+from zeroplay.records import make_record, write_record
 
 
 def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
@@ -56,6 +60,19 @@ def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,
     return result, time.perf_counter() - start
 
 
+def gumbel_record(rows: list[dict], label: str, games: int, seed: int) -> dict:
+    """The record of a run's pairings: each match's W-D-L and its independent games (the
+    table computes score, Elo and interval from them)."""
+    keys = ("gumbel_sims", "puct_sims", "wins", "draws", "losses", "distinct_games",
+            "independent_games", "seconds")
+    matches = [{**{key: row[key] for key in keys},
+                **({"setting": "values rescaled to [0, 1]"} if row["rescale"] else {})}
+               for row in rows]
+    sample = {"games": games, "seed": seed,
+              "opening_moves": rows[0]["opening_moves"] if rows else None}
+    return make_record("gumbel-vs-puct", {"matches": matches}, sample, label=label)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", default="checkpoints/connect4.pt")
@@ -70,6 +87,10 @@ def main() -> None:
                         help="random moves before each pair (default: 2, or enough for a "
                              "distinct opening per pair)")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--record", default=None,
+                        help="append the matches as a record to this file")
+    parser.add_argument("--label", default=None,
+                        help="the record's network name (default: the checkpoint)")
     args = parser.parse_args()
     plies = args.opening_moves
     if plies is None:
@@ -90,6 +111,12 @@ def main() -> None:
                   f"{describe_repeats(result)}) in {seconds:.0f} s", flush=True)
     if args.json:
         print(json.dumps(rows))
+    if args.record:
+        try:
+            write_record(args.record, gumbel_record(rows, args.label or args.checkpoint,
+                                                    args.games, args.seed))
+        except UserError as error:
+            raise SystemExit(str(error)) from None
 
 
 if __name__ == "__main__":

@@ -3,9 +3,11 @@ episode at which the pole is first balanced for 200 steps (the text's claim: 100
 episodes with a 64-unit network).
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/pg_cartpole.py --seeds 5 --episodes 1000
+        [--record docs/results/cartpole.json]
 
 Needs Gymnasium (pip install 'zeroplay[pg]'). Prints one line per run and a summary per
-baseline; --json prints one JSON object instead.
+baseline; --json prints one JSON object instead; --record PATH appends a record
+(docs/results/README.md) to PATH.
 """
 
 from __future__ import annotations
@@ -19,7 +21,24 @@ from dataclasses import replace
 
 import torch
 
+from zeroplay.errors import UserError
 from zeroplay.pg.cartpole import CartPoleConfig, train_cartpole
+from zeroplay.records import make_record, write_record
+
+
+def cartpole_record(results: dict[str, list], episodes: int, learning_rate: float,
+                    seconds: float) -> dict:
+    """The record of a run: per baseline, each seed's first 200-step episode (None: none
+    within ``episodes``)."""
+    figures = {"baselines": [{"baseline": baseline,
+                              "episodes_to_200": [run["episodes_to_200"] for run in runs],
+                              "seconds": [run["seconds"] for run in runs]}
+                             for baseline, runs in results.items()],
+               "seconds": round(seconds, 1)}
+    seeds = max((len(runs) for runs in results.values()), default=0)
+    sample = {"seeds": seeds, "episodes": episodes, "learning_rate": learning_rate,
+              "environment": "Gymnasium CartPole-v1"}
+    return make_record("cartpole", figures, sample)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="give up after this many episodes (default 1000)")
     parser.add_argument("--learning-rate", type=float, default=CartPoleConfig.learning_rate)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--record", default=None, help="append a record to this file")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     base = CartPoleConfig(episodes=args.episodes, stop_at_target=True,
@@ -47,6 +67,14 @@ def main(argv: list[str] | None = None) -> int:
                       + (f"first 200-step episode: {reached}" if reached
                          else f"none in {args.episodes} episodes")
                       + f"  ({result.seconds:.0f} s)", file=sys.stderr, flush=True)
+    if args.record:
+        try:
+            write_record(args.record, cartpole_record(results, args.episodes,
+                                                      args.learning_rate,
+                                                      time.perf_counter() - started))
+        except UserError as error:
+            print(f"pg_cartpole: {error}", file=sys.stderr)
+            return 2
     summary = {}
     for baseline, runs in results.items():
         reached = [r["episodes_to_200"] for r in runs if r["episodes_to_200"] is not None]

@@ -112,3 +112,107 @@ def test_the_check_runs_as_a_command() -> None:
     result = subprocess.run([sys.executable, "-m", "zeroplay.results", "--check"],
                             capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+# The benchmarks' --record: what each writes becomes a row of its table. -------------------
+
+
+def table_of(record: dict) -> str:
+    return TABLES[record["experiment"]]({record["experiment"]: [record]})
+
+
+def test_connect4_strength_records_the_strength_tables_rows() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("connect4_strength")
+    report = {"agent": "checkpoints/connect4.pt", "sims": None, "seed": 0,
+              "rollout_weight": None, "search_options": {}, "range": "certify", "skip": None,
+              "matches": {"mcts:1000": {"games": 100, "wins": 98, "draws": 0, "losses": 2,
+                                        "score": 0.98, "independent_games": 100.0}},
+              "mistakes": {"Test_L3_R1": {"positions": 200, "mistakes": 0, "mistake_rate": 0.0},
+                           "Test_L1_R1": {"positions": 200, "mistakes": 1,
+                                          "mistake_rate": 0.005}}}
+    record = module.strength_record("shipped-strength", report, games=100, label="shipped")
+    assert record["sample"]["positions"] == 400 and record["sample"]["games_per_opponent"] == 100
+    table = table_of(record)
+    assert "| shipped | certify: mistake-possible positions 201-400" in table
+    assert "| 400 mistake-possible | 1 | 0.25% | 0.044-1.4% |" in table
+    assert ("| shipped | certify, Begin-Easy (Test_L1_R1) | 200 mistake-possible | 1 | 0.5% |"
+            in table)
+    strength = table_of({**record, "experiment": "network-strength"})
+    assert "| shipped | seed 0: 98-0-2 | 1 / 400 (0.25%) |" in strength
+
+
+def test_gumbel_vs_puct_records_its_matches() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("gumbel_vs_puct")
+    rows = [{"gumbel_sims": 32, "puct_sims": 32, "rescale": False, "opening_moves": 3,
+             "seconds": 135.0, "games": 200, "wins": 82, "draws": 39, "losses": 79,
+             "score": 0.5075, "distinct_games": 200, "independent_games": 200.0}]
+    record = module.gumbel_record(rows, label="generation 430", games=200, seed=0)
+    assert "| generation 430 | 32 | 32 |  | 3 | 82-39-79 | 0.507 | +5 (-43 to +53) | 200 of 200 |" \
+        in table_of(record)
+
+
+def test_gating_noise_records_the_promotions() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("gating_noise")
+    record = module.gating_record([0.6, 0.5, 0.55, 0.35], threshold=0.55, games=30,
+                                  candidate_sims=160, best_sims=80)
+    assert record["figures"]["passed"] == 2
+    assert "| 4 of 30 games | 0.500 | 2 of 4 (50.0%) | 0.55 |" in table_of(record)
+
+
+def test_pg_cartpole_records_episodes_to_200() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("pg_cartpole")
+    results = {"none": [{"seed": 0, "episodes_to_200": None, "seconds": 1.0},
+                        {"seed": 1, "episodes_to_200": 68, "seconds": 1.0}],
+               "value": [{"seed": 0, "episodes_to_200": 78, "seconds": 1.0},
+                         {"seed": 1, "episodes_to_200": 250, "seconds": 1.0}]}
+    record = module.cartpole_record(results, episodes=1000, learning_rate=0.01, seconds=4.0)
+    table = table_of(record)
+    assert "| none | 1 of 2 | 1,000 | -, 68 | 68 (of the 1) |" in table
+    assert "| value | 2 of 2 | 1,000 | 78, 250 | 164 |" in table
+
+
+def test_actors_throughput_records_its_runs() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("actors_throughput")
+    result = {"mode": "workers", "wall_seconds": 60.04, "iterations": 40, "games": 12864,
+              "made_per_second": 1718.4, "used_per_second": 9366.2,
+              "actor_positions_per_second": 915.3,
+              "ground_truth": {"positions": 4520, "mistakes": 0},
+              "vs_perfect": {"wins": 0, "draws": 200, "losses": 0}}
+    record = module.actors_record([result], game="tictactoe", learner_threads=1, workers=2)
+    assert ("| tictactoe, `--workers 2` | 1 | 60.0 s | 12,864 | 1,718 | 9,366 | 915 | "
+            "0 of 4,520 raw mistakes; 0-200-0 against `perfect` |") in table_of(record)
+
+
+def test_bench_records_its_selfplay_rows() -> None:
+    from zeroplay.commands.bench import bench_record
+
+    def selfplay(search="puct", slots=128, games=128, cache=True, precision="bfloat16",
+                 rate=187.9):
+        return {"games": games, "slots": slots, "mean_batch": 87.04, "simulations": 80,
+                "search": search, "network": "shipped connect4.pt",
+                "positions_per_second": rate, "precision": precision,
+                "cache_hit_rate": 0.734 if cache else None,
+                "network_evaluations_per_position": 33.2 if cache else None,
+                "failed_expansions": 0}
+
+    report = {"selfplay_connect4": selfplay(), "selfplay_connect4_float32":
+              selfplay(precision="float32", rate=49.4),
+              "selfplay_connect4_no_cache": selfplay(cache=False, rate=82.5),
+              "selfplay_connect4_continuous": selfplay(slots=128, games=256, rate=190.7),
+              "selfplay_connect4_gumbel": selfplay(search="gumbel", rate=122.6)}
+    table = table_of(bench_record(report, label="shipped"))
+    assert "| shipped | PUCT, lock-step, cache, bfloat16 | 87.0 | 73.4% | 33 | 187.9 |" in table
+    assert ("| shipped | PUCT, lock-step, no cache, bfloat16 | 87.0 | - | (80 simulations) "
+            "| 82.5 |") in table
+    assert "| shipped | PUCT, 256 games on 128 continuous slots, cache, bfloat16 |" in table
+    assert "| shipped | Gumbel, lock-step, cache, bfloat16 |" in table

@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--quick", action="store_true", help="smaller workloads (a smoke run)")
+    bench.add_argument("--record", metavar="PATH", default=None,
+                       help="append the results as a record to PATH (docs/results/bench.json)")
+    bench.add_argument("--label", default=None, help="the record's network name")
     _add_selfplay(commands)
     _add_pg(commands)
     _add_eval(commands)

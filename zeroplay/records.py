@@ -90,6 +90,13 @@ def read_records(path: Path) -> dict:
     return data
 
 
+def experiment_of(path: Path) -> str:
+    """The experiment a record file is for: the one it holds, or else its name's
+    (``network_strength.json``: ``network-strength``)."""
+    path = Path(path)
+    return read_records(path)["experiment"] if path.exists() else path.stem.replace("_", "-")
+
+
 def write_record(path: Path, record: dict) -> None:
     """Append RECORD to the record file PATH (made if absent): a file keeps every run."""
     path = Path(path)

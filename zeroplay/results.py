@@ -121,7 +121,8 @@ def shipped_strength(records: Records) -> str:
         sets = figures["sets"]
         mistakes = sum(item["mistakes"] for item in sets.values())
         positions = sum(item["positions"] for item in sets.values())
-        described = figures["range"] + ": " + figures["range_meaning"]
+        described = figures["range"] + (f": {figures['range_meaning']}"
+                                         if figures.get("range_meaning") else "")
         rows.append((record["label"], described, f"{count(positions)} mistake-possible",
                      mistakes, *rate(mistakes, positions)))
         for name, item in sets.items():
@@ -137,7 +138,15 @@ def network_strength(records: Records) -> str:
     rows = []
     for record in records["network-strength"]:
         figures = record["figures"]
-        matches = figures.get("against_mcts1000", [])
+        matches = figures.get("against_mcts1000")
+        if matches is None:  # as connect4_strength.py records it: one seed's matches
+            found = figures.get("matches", {}).get("mcts:1000")
+            matches = [] if found is None else [{"seed": record["sample"]["seed"], **found}]
+        pons = {"pons_agent": figures.get("pons_agent"), "pons_raw": figures.get("pons_raw")}
+        if pons["pons_agent"] is None and figures.get("sets"):
+            pons["pons_agent"] = {
+                "mistakes": sum(item["mistakes"] for item in figures["sets"].values()),
+                "positions": sum(item["positions"] for item in figures["sets"].values())}
         against = "; ".join(f"seed {match['seed']}: {wdl(match)}" for match in matches)
         if len(matches) > 1:
             wins = sum(match["wins"] for match in matches)
@@ -145,7 +154,7 @@ def network_strength(records: Records) -> str:
             against += f" ({wins} wins in {games})"
         cells = []
         for key in ("pons_agent", "pons_raw"):
-            item = figures.get(key)
+            item = pons[key]
             cells.append("" if item is None else
                          f"{item['mistakes']} / {count(item['positions'])} "
                          f"({rate(item['mistakes'], item['positions'])[0]})")
@@ -218,8 +227,9 @@ def actors_throughput(records: Records) -> str:
     for record in records["actors-throughput"]:
         for run in record["figures"]["runs"]:
             rows.append((run["run"], run["learner_threads"], f"{run['wall_seconds']:.1f} s",
-                         count(run["games"]), count(run["made_per_second"]),
-                         count(run["used_per_second"]), run.get("per_actor", "-"),
+                         count(run["games"]), count(round(run["made_per_second"])),
+                         count(round(run["used_per_second"])),
+                         "-" if run.get("per_actor") is None else count(round(run["per_actor"])),
                          run.get("result", "")))
     return markdown(("run", "learner threads", "wall (whole command)", "games", "made", "used",
                      "per actor", "result"), rows)
@@ -286,12 +296,12 @@ def cartpole(records: Records) -> str:
             reached = [episode for episode in episodes if episode is not None]
             median = statistics.median(reached) if reached else None
             rows.append((run["baseline"], f"{len(reached)} of {len(episodes)}",
+                         count(record["sample"]["episodes"]),
                          ", ".join("-" if e is None else str(e) for e in episodes),
                          "-" if median is None else
                          f"{median:g}" + ("" if len(reached) == len(episodes)
                                           else f" (of the {len(reached)})")))
-    return markdown(("baseline", f"seeds that reached 200 steps in "
-                     f"{count(records['cartpole'][0]['sample']['episodes'])} episodes",
+    return markdown(("baseline", "seeds that reached 200 steps", "within (episodes)",
                      "episodes to 200 (per seed)", "median"), rows)
 
 

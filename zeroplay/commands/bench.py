@@ -158,6 +158,36 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
     }
 
 
+SELFPLAY_ROWS = ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache",
+                 "selfplay_connect4_continuous", "selfplay_connect4_gumbel")
+
+
+def bench_record(report: dict, label: str | None = None) -> dict:
+    """The report as a record (docs/results/README.md): its self-play part as the rows of
+    docs/RESULTS.md's bench table, and the whole report beside them."""
+    from zeroplay.records import make_record
+
+    rows = []
+    for key in SELFPLAY_ROWS:
+        sp = report[key]
+        slots = ("lock-step" if sp["slots"] == sp["games"]
+                 else f"{sp['games']} games on {sp['slots']} continuous slots")
+        cache = "no cache" if sp["cache_hit_rate"] is None else "cache"
+        evaluations = sp["network_evaluations_per_position"]
+        rows.append({"self_play": f"{'PUCT' if sp['search'] == 'puct' else 'Gumbel'}, {slots}, "
+                                  f"{cache}, {sp['precision']}",
+                     "mean_batch": sp["mean_batch"], "cache_hit_rate": sp["cache_hit_rate"],
+                     "evaluations_per_position": (f"({sp['simulations']} simulations)"
+                                                  if evaluations is None
+                                                  else round(evaluations)),
+                     "positions_per_second": sp["positions_per_second"],
+                     "failed_expansions": sp["failed_expansions"]})
+    first = report[SELFPLAY_ROWS[0]]
+    sample = {"simulations": first["simulations"], "games": first["games"], "runs": 1}
+    return make_record("bench", {"selfplay": rows, "report": report}, sample,
+                       label=label or first["network"])
+
+
 def run(args: argparse.Namespace) -> int:
     quick = args.quick
     repeats = 1 if quick else 3
@@ -192,6 +222,11 @@ def run(args: argparse.Namespace) -> int:
     report["selfplay_continuous_speedup"] = (
         report["selfplay_connect4_continuous"]["positions_per_second"]
         / report["selfplay_connect4"]["positions_per_second"])
+    if getattr(args, "record", None):
+        from pathlib import Path
+
+        from zeroplay.records import write_record
+        write_record(Path(args.record), bench_record(report, getattr(args, "label", None)))
     if args.json:
         print(json.dumps(report))
         return 0
