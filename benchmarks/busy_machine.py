@@ -28,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from zeroplay.records import make_record, write_record
+from zeroplay.records import THREAD_VARIABLES, make_record, write_record
 
 CASES = ("eval", "train", "train-workers1")
 
@@ -81,10 +81,9 @@ def main() -> None:
         "busy-machine", figures={"cases": {}},
         sample={"runs_per_condition": 1,
                 "hog": f"{cores} busy Python processes (one per usable core)"},
-        command=[Path(sys.executable).name, *sys.argv], label=args.label,
-        environment={name: os.environ[name] for name in
-                     ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "ZEROPLAY_THREADS")
-                     if name in os.environ})
+        label=args.label,
+        # kept even when empty: the record says no thread setting was in force
+        environment={name: os.environ[name] for name in THREAD_VARIABLES if name in os.environ})
     cases = args.cases.split(",")
     for case in cases:
         if case not in CASES:

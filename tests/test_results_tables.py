@@ -216,3 +216,18 @@ def test_bench_records_its_selfplay_rows() -> None:
             "| 82.5 |") in table
     assert "| shipped | PUCT, 256 games on 128 continuous slots, cache, bfloat16 |" in table
     assert "| shipped | Gumbel, lock-step, cache, bfloat16 |" in table
+
+
+def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    from zeroplay.records import command_line
+
+    script = ROOT / "benchmarks" / "gating_noise.py"
+    assert command_line([str(script), "--matches", "2"]) == \
+        "python benchmarks/gating_noise.py --matches 2"
+    assert command_line([str(ROOT / "zeroplay" / "__main__.py"), "bench"]) == \
+        "python -m zeroplay bench"
+    monkeypatch.setattr(sys, "argv", [str(script), "--games", "30"])
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    record = make_record("gating-noise", figures={}, sample={})
+    assert record["command"] == "python benchmarks/gating_noise.py --games 30"
+    assert record["environment"] == {"OMP_NUM_THREADS": "1"}

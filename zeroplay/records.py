@@ -61,15 +61,40 @@ def current_machine() -> dict:
     return {"model": cpu_model(), "cores": os.cpu_count() or 1, "usable_cores": usable}
 
 
+# Settings that change a run's speed; a record keeps those that were set.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "ZEROPLAY_THREADS")
+
+
+def command_line(argv: Sequence[str]) -> str:
+    """``sys.argv`` as it would be typed again: ``python -m zeroplay ...`` for the package,
+    ``python SCRIPT ...`` for a script."""
+    first, rest = argv[0], list(argv[1:])
+    path = Path(first)
+    if path.name == "__main__.py":
+        first = f"python -m {path.parent.name}"
+    elif path.suffix == ".py":
+        try:
+            first = f"python {path.resolve().relative_to(REPOSITORY)}"
+        except ValueError:
+            first = f"python {first}"
+    else:
+        first = path.name
+    return " ".join([first, *rest])
+
+
 def make_record(experiment: str, figures: dict, sample: dict,
                 command: Sequence[str] | None = None, **extra: object) -> dict:
-    """A record of a run made now: this checkout's commit, this machine, today's date (UTC)
-    and the command line (``sys.argv`` unless given)."""
-    argv = list(sys.argv if command is None else command)
-    return {"experiment": experiment, "commit": current_commit(),
-            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": current_machine(), "command": " ".join(argv),
-            "figures": figures, "sample": sample, **extra}
+    """A record of a run made now: this checkout's commit, this machine, today's date (UTC),
+    the command line (``sys.argv`` unless given) and the thread settings in force."""
+    line = command_line(sys.argv) if command is None else " ".join(command)
+    environment = {name: os.environ[name] for name in THREAD_VARIABLES if name in os.environ}
+    record = {"experiment": experiment, "commit": current_commit(),
+              "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+              "machine": current_machine(), "command": line,
+              "figures": figures, "sample": sample}
+    if environment:
+        record["environment"] = environment
+    return {**record, **extra}
 
 
 def read_records(path: Path) -> dict:
