@@ -231,3 +231,14 @@ def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPa
     record = make_record("gating-noise", figures={}, sample={})
     assert record["command"] == "python benchmarks/gating_noise.py --games 30"
     assert record["environment"] == {"OMP_NUM_THREADS": "1"}
+
+
+def test_the_tables_compute_what_the_readme_reported() -> None:
+    # Rates, intervals and Elo are computed from the recorded counts; these are the
+    # README's figures at d1460be for the same counts.
+    records = load_records(RESULTS)
+    assert "| 28 | 2.3% | 1.6-3.4% |" in TABLES["shipped-strength"](records)
+    assert "| 49-19-32 | 0.585 | +60 (-9 to +128) |" in TABLES["head-to-head"](records)
+    assert "| 73-44-83 | 0.475 | -17 (-92 to +57) | 82.6 of 200 |" in \
+        TABLES["gumbel-vs-puct"](records)
+    assert "| 5 of 5 | 1,000 | 78, 250, 86, 56, 118 | 86 |" in TABLES["cartpole"](records)

@@ -320,6 +320,54 @@ def precision(records: Records) -> str:
     return markdown(("measurement", "machine", "what", "measured"), rows)
 
 
+def head_to_head(records: Records) -> str:
+    """Connect Four networks against each other, both at their defaults."""
+    rows = [(record["label"], *match_cells(record["figures"]), record["sample"]["games"],
+             record["machine"]["model"].split(" (")[0], provenance(record))
+            for record in records["head-to-head"]]
+    return markdown(("match (A against B)", "A's W-D-L", "score", "Elo (95%)", "games",
+                     "machine", "commit, date"), rows)
+
+
+def search_settings(records: Records) -> str:
+    """One search setting changed at a time, on Pons positions the other tables leave out."""
+    rows = []
+    for record in records["search-settings"]:
+        sets = record["figures"]["positions"]
+        for row in record["figures"]["rows"]:
+            mistakes = row["mistakes"]
+            rows.append((row["setting"], *(mistakes[name] for name in sets),
+                         sum(mistakes.values())))
+        header = ("setting", *(f"{PONS_SETS[name]} (of {count(total)})"
+                               for name, total in sets.items()),
+                  f"of {count(sum(sets.values()))}")
+    return markdown(header, rows)
+
+
+ABLATION_SETS = ("Test_L1_R1", "Test_L1_R2", "Test_L1_R3", "Test_L2_R1", "Test_L2_R2",
+                 "Test_L3_R1")
+
+
+def recipe_ablation(records: Records) -> str:
+    """What each piece of the training recipe buys: the raw network after 30 minutes."""
+    rows = []
+    for record in records["recipe-ablation"]:
+        figures = record["figures"]
+        per_set = record["sample"]["pons_positions_per_set"]
+        mistakes = figures["mistakes"]
+        total = sum(mistakes.values())
+        machine = record["machine"]
+        rows.append((record["label"],
+                     "; ".join(filter(None, (machine["model"].split(" (")[0],
+                                             machine.get("note")))),
+                     figures.get("iterations", "-"),
+                     count(figures["positions"]) if "positions" in figures else "-",
+                     *(percent(mistakes[name] / per_set) for name in ABLATION_SETS),
+                     f"{total} ({rate(total, record['sample']['pons_positions'])[0]})"))
+    return markdown(("run (30 minutes)", "machine, cores", "iterations", "positions", "B-E", "B-M",
+                     "B-H", "M-E", "M-M", "E-E", "overall (of 1,200)"), rows)
+
+
 TABLES: dict[str, Callable[[Records], str]] = {
     "shipped-strength": shipped_strength,
     "network-strength": network_strength,
@@ -335,6 +383,9 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "cartpole": cartpole,
     "training-times": training_times,
     "precision": precision,
+    "head-to-head": head_to_head,
+    "search-settings": search_settings,
+    "recipe-ablation": recipe_ablation,
 }
 
 
