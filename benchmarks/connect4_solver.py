@@ -2,7 +2,7 @@
 
     python benchmarks/connect4_solver.py [--pons DIR] [--sets Test_L3_R1,Test_L2_R1,...]
         [--positions N] [--weak] [--table-bits 24] [--modes score,moves]
-        [--compare-binary PATH]
+        [--compare-binary PATH] [--record docs/results/solver_speed.json]
 
 For each set (``labels/<set>.tsv`` under ``--pons``, by default the shared folder next to the
 repository) and each of its first N positions:
@@ -19,6 +19,8 @@ per line. Reported: positions, mismatches (must be 0), and mean/max seconds per 
 run without an opening book) on the same positions, interleaved with ours: one long-lived
 process per mode (``-a`` for ``moves``, ``-w`` with ``--weak``), fed one position at a time
 through a pipe; each time includes the pipe round trip (tens of microseconds).
+``--record PATH`` appends the timings as a record (docs/results/README.md), a row a set in
+docs/RESULTS.md's solver table.
 
 Measured (2026-12-15, 2-core VM shared with another developer's jobs, so absolute times
 drift; the interleaving keeps the ratios fair; Pons' solver built with g++ 12 -O3, no book;
@@ -49,6 +51,8 @@ import numpy as np
 
 from games import CONNECT4
 from games.connect4_solver import FULL_COLUMN, Connect4Solver
+from zeroplay.errors import UserError
+from zeroplay.records import make_record, write_record
 
 DEFAULT_PONS = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/connect4-pons"
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
@@ -155,6 +159,29 @@ def run_mode(rows: list[Row], mode: str, signs_only: bool, args: argparse.Namesp
     return result
 
 
+def solver_record(results: dict[str, dict[str, dict]], positions: int | None, weak: bool,
+                  table_bits: int) -> dict:
+    """The record of a run: per set, the mean seconds a position of each mode, ours and (with
+    --compare-binary) Pons', their ratio and the mismatches against the labels."""
+    rows = []
+    for name, modes in results.items():
+        score, moves = modes.get("score"), modes.get("moves")
+        first = score or moves
+        rows.append({
+            "set": name, "positions": str(first["positions"]) if positions is None
+            else f"first {first['positions']}",
+            "score_seconds": None if score is None else [score["mean_s"],
+                                                         score.get("pons_mean_s")],
+            "score_ratio": None if score is None else score.get("ratio_of_means"),
+            "all_moves_seconds": None if moves is None else [moves["mean_s"],
+                                                             moves.get("pons_mean_s")],
+            "all_moves_ratio": None if moves is None else moves.get("ratio_of_means"),
+            "mismatches": sum(mode["mismatches"] + mode.get("pons_mismatches", 0)
+                              for mode in modes.values())})
+    sample = {"positions_per_set": positions, "weak": weak, "table_bits": table_bits}
+    return make_record("solver-speed", {"sets": rows}, sample)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pons", type=Path, default=DEFAULT_PONS,
@@ -167,6 +194,8 @@ def main() -> None:
     parser.add_argument("--modes", default=",".join(MODES), help="score, moves or both")
     parser.add_argument("--compare-binary", default=None,
                         help="Pons' c4solver, timed on the same positions")
+    parser.add_argument("--record", type=Path, default=None,
+                        help="append the timings as a record to this file")
     args = parser.parse_args()
     sets, modes = args.sets.split(","), args.modes.split(",")
     for name in (n for n in sets if n not in SETS):
@@ -177,14 +206,22 @@ def main() -> None:
     warm_up, opening = Connect4Solver(args.table_bits), CONNECT4.play_sequence(WARM_UP)[0]
     warm_up.score(opening)
     warm_up.move_scores(opening)
+    results: dict[str, dict[str, dict]] = {}
     for name in sets:
         rows = read_labels(args.pons, name, args.positions)
         for mode in modes:
             # Test_L1_R3's position scores are exact, its per-move labels signs only.
             signs_only = args.weak or (mode == "moves" and name in SIGNS_ONLY)
             result = run_mode(rows, mode, signs_only, args)
+            results.setdefault(name, {})[mode] = result
             print(json.dumps({"set": name, "mode": mode, "weak": args.weak, **result}),
                   flush=True)
+    if args.record:
+        try:
+            write_record(args.record, solver_record(results, args.positions, args.weak,
+                                                    args.table_bits))
+        except UserError as error:
+            raise SystemExit(str(error)) from None
 
 
 if __name__ == "__main__":

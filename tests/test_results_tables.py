@@ -242,3 +242,16 @@ def test_the_tables_compute_what_the_readme_reported() -> None:
     assert "| 73-44-83 | 0.475 | -17 (-92 to +57) | 82.6 of 200 |" in \
         TABLES["gumbel-vs-puct"](records)
     assert "| 5 of 5 | 1,000 | 78, 250, 86, 56, 118 | 86 |" in TABLES["cartpole"](records)
+
+
+def test_connect4_solver_records_its_timings() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("connect4_solver")
+    score = {"positions": 1000, "mismatches": 0, "mean_s": 15e-6, "pons_mismatches": 0,
+             "pons_mean_s": 16e-6, "ratio_of_means": 0.93}
+    moves = {"positions": 1000, "mismatches": 0, "mean_s": 26e-6}
+    record = module.solver_record({"Test_L3_R1": {"score": score, "moves": moves}},
+                                  positions=None, weak=False, table_bits=24)
+    assert ("| End-Easy (Test_L3_R1) | 1000 | 15 us / 16 us | 0.93 | 26 us | - | 0 |"
+            in table_of(record))

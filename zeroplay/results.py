@@ -196,15 +196,20 @@ def bench(records: Records) -> str:
 
 def solver_speed(records: Records) -> str:
     """The project's Connect Four solver against Pons' own, mean time a position."""
-    rows = []
-    for record in records["solver-speed"]:
-        for row in record["figures"]["sets"]:
-            ours, his = row["score_seconds"]
-            ours_all, his_all = row["all_moves_seconds"]
-            rows.append((f"{PONS_SETS[row['set']]} ({row['set']})", row["positions"],
-                         f"{seconds(ours)} / {seconds(his)}", f"{row['score_ratio']:.2f}",
-                         f"{seconds(ours_all)} / {seconds(his_all)}",
-                         f"{row['all_moves_ratio']:.2f}", row["mismatches"]))
+
+    def pair(times: list | None) -> str:
+        if times is None:
+            return "-"
+        ours, his = times
+        return seconds(ours) if his is None else f"{seconds(ours)} / {seconds(his)}"
+
+    def ratio(value: float | None) -> str:
+        return "-" if value is None else f"{value:.2f}"
+
+    rows = [(f"{PONS_SETS[row['set']]} ({row['set']})", row["positions"],
+             pair(row["score_seconds"]), ratio(row["score_ratio"]),
+             pair(row["all_moves_seconds"]), ratio(row["all_moves_ratio"]), row["mismatches"])
+            for record in records["solver-speed"] for row in record["figures"]["sets"]]
     return markdown(("set", "positions", "score, ours / his", "ratio", "all moves, ours / his",
                      "ratio", "mismatches"), rows)
 
