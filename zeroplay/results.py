@@ -373,6 +373,33 @@ def recipe_ablation(records: Records) -> str:
                      "B-H", "M-E", "M-M", "E-E", "overall (of 1,200)"), rows)
 
 
+def shipped_set(records: Records) -> str:
+    """Each network on the 300 positions ``zeroplay eval`` ships, at its defaults and raw."""
+    rows = []
+    for record in records["shipped-set"]:
+        figures, positions = record["figures"], record["sample"]["positions"]
+        cells = []
+        for kind in ("agent", "raw"):
+            stages = figures.get(f"{kind}_stages")
+            mistakes = (sum(stage["mistakes"] for stage in stages.values()) if stages
+                        else figures[f"{kind}_mistakes"])
+            share, interval = rate(mistakes, positions)
+            cells += [f"{mistakes} ({share}, {interval})",
+                      ", ".join(str(stage["mistakes"]) for stage in stages.values())
+                      if stages else "-"]
+        rows.append((record["label"], *cells, provenance(record)))
+    return markdown(("network", "agent: mistakes of 300 (95%)", "by stage (opening, middle, end)",
+                     "raw: mistakes of 300 (95%)", "by stage", "commit, date"), rows)
+
+
+def tictactoe_defaults(records: Records) -> str:
+    """How tic-tac-toe's defaults were found: one change at a time."""
+    rows = [(record["label"], record["figures"]["iterations"], record["figures"]["wall"],
+             record["figures"]["mistakes_at_end"]) for record in records["tictactoe-defaults"]]
+    return markdown(("change from the previous defaults", "iterations", "wall",
+                     "mistakes at the end (of 4,520)"), rows)
+
+
 TABLES: dict[str, Callable[[Records], str]] = {
     "shipped-strength": shipped_strength,
     "network-strength": network_strength,
@@ -391,6 +418,8 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "head-to-head": head_to_head,
     "search-settings": search_settings,
     "recipe-ablation": recipe_ablation,
+    "shipped-set": shipped_set,
+    "tictactoe-defaults": tictactoe_defaults,
 }
 
 
