@@ -255,3 +255,16 @@ def test_connect4_solver_records_its_timings() -> None:
                                   positions=None, weak=False, table_bits=24)
     assert ("| End-Easy (Test_L3_R1) | 1000 | 15 us / 16 us | 0.93 | 26 us | - | 0 |"
             in table_of(record))
+
+
+def test_every_experiment_file_names_its_records_and_table() -> None:
+    import tomllib
+
+    for path in sorted((ROOT / "docs" / "experiments").glob("*.toml")):
+        experiment = tomllib.loads(path.read_text())
+        assert experiment["name"] == path.stem
+        for key in ("game", "recipe", "budget", "evaluation"):
+            assert experiment[key], f"{path.name}: {key} is empty"
+        assert experiment["commands"], f"{path.name}: no commands"
+        assert (ROOT / experiment["records"]).exists(), f"{path.name}: no {experiment['records']}"
+        assert experiment["table"] in TABLES

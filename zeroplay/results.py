@@ -492,7 +492,11 @@ def main(argv: list[str] | None = None) -> int:
     for document, name in differing:
         print(f"{document}: {name}" + (" differs from its records" if args.check
                                        else " rewritten"))
-    return 1 if args.check and differing else 0
+    if args.check and differing:
+        print("(python -m zeroplay.results rewrites them from docs/results/*.json; edit a "
+              "record, not a table)")
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
