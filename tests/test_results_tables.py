@@ -226,6 +226,8 @@ def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPa
         "python benchmarks/gating_noise.py --matches 2"
     assert command_line([str(ROOT / "zeroplay" / "__main__.py"), "bench"]) == \
         "python -m zeroplay bench"
+    assert command_line([str(script), "--opponents", ""]) == \
+        "python benchmarks/gating_noise.py --opponents ''"
     monkeypatch.setattr(sys, "argv", [str(script), "--games", "30"])
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     record = make_record("gating-noise", figures={}, sample={})

@@ -16,6 +16,7 @@ import datetime
 import json
 import os
 import platform
+import shlex
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -67,7 +68,7 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "ZER
 
 def command_line(argv: Sequence[str]) -> str:
     """``sys.argv`` as it would be typed again: ``python -m zeroplay ...`` for the package,
-    ``python SCRIPT ...`` for a script."""
+    ``python SCRIPT ...`` for a script, arguments quoted for the shell (``--opponents ''``)."""
     first, rest = argv[0], list(argv[1:])
     path = Path(first)
     if path.name == "__main__.py":
@@ -79,14 +80,14 @@ def command_line(argv: Sequence[str]) -> str:
             first = f"python {first}"
     else:
         first = path.name
-    return " ".join([first, *rest])
+    return " ".join([first, shlex.join(rest)]) if rest else first
 
 
 def make_record(experiment: str, figures: dict, sample: dict,
                 command: Sequence[str] | None = None, **extra: object) -> dict:
     """A record of a run made now: this checkout's commit, this machine, today's date (UTC),
     the command line (``sys.argv`` unless given) and the thread settings in force."""
-    line = command_line(sys.argv) if command is None else " ".join(command)
+    line = command_line(sys.argv) if command is None else shlex.join(command)
     environment = {name: os.environ[name] for name in THREAD_VARIABLES if name in os.environ}
     record = {"experiment": experiment, "commit": current_commit(),
               "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
