@@ -406,7 +406,10 @@ def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
     monkeypatch.setattr(searcher_module, "_announced", False)
     if not cached:  # as on a fresh install: no index file for the kernel yet
         monkeypatch.setattr(kernel_cache, "_index_path", "/nonexistent/select_leaves.nbi")
-    else:
+    else:  # one search compiles (or loads) and caches the kernels this search calls
+        searcher = Searcher(CONNECT4, UniformEvaluator(), SearchConfig(simulations=8), 1)
+        searcher.set_root(0, CONNECT4.initial_state())
+        searcher.search(np.arange(1))
         assert Path(kernel_cache._index_path).exists()
     stderr = Terminal()
     monkeypatch.setattr(sys, "stderr", stderr)

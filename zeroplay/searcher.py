@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import sys
 import time
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -71,19 +70,25 @@ def check_tree_fits(num_trees: int, simulations: int, num_actions: int, reuse: b
 _announced = False
 
 
-def announce_first_compile() -> None:
-    """On a terminal, say once that the search engine is being compiled: the first search
-    of a fresh install takes tens of seconds with nothing else to show for it."""
+def has_cached_code(kernels: tuple) -> bool | None:
+    """Whether numba's cache holds current compiled code for every one of ``kernels`` (an
+    index stamped with today's sources), so a new process loads rather than compiles them;
+    None when numba's cache layout is not the one known here."""
+    try:
+        return all(bool(kernel._cache._cache_file._load_index()) for kernel in kernels)
+    except (AttributeError, OSError, EOFError, ValueError):
+        return None
+
+
+def announce_first_compile(kernels: tuple) -> None:
+    """On a terminal, say once that the search engine is being compiled when ``kernels``
+    (the entry points the search will call) are not in the cache: the first search of a
+    fresh install takes tens of seconds with nothing else to show for it."""
     global _announced
     if _announced or not sys.stderr.isatty():
         return
     _announced = True
-    try:
-        cached = all(Path(kernel._cache._cache_file._index_path).exists()
-                     for kernel in (search.select_leaves, search.run_compiled))
-    except AttributeError:  # numba's cache layout changed: say nothing rather than guess
-        return
-    if not cached:
+    if has_cached_code(kernels) is False:  # unknown layout: say nothing rather than guess
         print("compiling the search engine (once: later runs load it from the cache)...",
               file=sys.stderr, flush=True)
 
@@ -110,7 +115,7 @@ class Searcher:
         self.params = config.params(game.typical_legal_moves)
         capacity = tree.capacity_for(config.simulations, game.num_actions, config.reuse_tree)
         check_tree_fits(num_trees, config.simulations, game.num_actions, config.reuse_tree)
-        announce_first_compile()
+        announce_first_compile(self.entry_kernels())
         self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
         batch = num_trees * max(1, config.leaves_per_tree) + max(1, config.min_batch_leaves)
         self.leaves = search.make_leaf_buffer(
@@ -125,6 +130,14 @@ class Searcher:
         self.seconds = 0.0  # wall time inside search(), evaluator calls included
         self.evaluator_calls = 0  # Python evaluator calls (batches of leaves) so far
         self.leaves_evaluated = 0  # leaves in those calls
+
+    def entry_kernels(self) -> tuple:
+        """The compiled entry points ``search`` calls with this evaluator and search mode
+        (the rest are compiled with them): the notice checks that these are cached."""
+        module = gumbel if self.config.search == "gumbel" else search
+        if self.evaluator.compiled_kind is not None:
+            return module.select_leaves, module.run_compiled  # run_compiled calls select_leaves
+        return module.select_leaves, search.expand_and_backup
 
     # ---- roots ----------------------------------------------------------------------------
     def set_root(self, slot: int, state: np.ndarray) -> None:
@@ -287,3 +300,26 @@ class Searcher:
         if not self.tree.solved[slot, 0]:
             return None
         return -int(self.tree.solved_value[slot, 0])
+
+
+WARM_UP_SIMULATIONS = 16  # enough to reach every kernel a search calls
+
+
+def warm_up(game: Game, evaluator: Evaluator, config: SearchConfig) -> None:
+    """A tiny search of ``game``'s opening through every compiled kernel that a search with
+    ``evaluator`` and ``config`` calls, so that numba compiles them (or loads them from its
+    cache) now: ``zeroplay play`` runs it in a background thread while the board is drawn
+    and the player thinks. Pass a copy of the evaluator: its random numbers and counters
+    move on."""
+    searcher = Searcher(game, evaluator,
+                        config.with_(simulations=min(config.simulations, WARM_UP_SIMULATIONS)))
+    state = game.initial_state()
+    searcher.set_root(0, state)
+    searcher.search(np.arange(1))
+    searcher.visit_counts(0)
+    searcher.value(0)
+    searcher.root_solved(0)
+    action = searcher.choose(0)
+    if config.search == "gumbel":
+        searcher.improved_policy(0)
+    searcher.advance(0, action, game.apply(state, action))

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import copy
 import os
 import sys
+import threading
 import time
 
 import numpy as np
 
 from games import Game, IllegalMoveError, get_game
-from zeroplay.agents import Agent, Analysis, PerfectAgent
+from zeroplay.agents import Agent, Analysis, PerfectAgent, SearchAgent
 from zeroplay.commands import agent_from_args
 from zeroplay.errors import UserError
 
@@ -257,6 +260,33 @@ class HumanGame:
         return True
 
 
+def start_warm_up(agent: Agent) -> threading.Thread | None:
+    """Compile (or load from numba's cache) the engine's search in a background thread, so
+    that it is ready, or nearly, when the player has chosen a first move; None when the
+    engine does not search."""
+    engine = agent.fallback if isinstance(agent, PerfectAgent) else agent
+    if not isinstance(engine, SearchAgent):
+        return None
+    from zeroplay.searcher import warm_up
+
+    # The rules that drawing the board calls are compiled here first: the warm-up holds
+    # numba's compile lock for seconds at a time, and the board must not wait for it.
+    game, state = agent.game, agent.game.initial_state()
+    game.apply(state, game.legal_actions(state)[0])
+    game.encode(state)
+    # A copy: the warm-up search must not move the engine's random numbers on (--seed).
+    evaluator = copy.deepcopy(engine.evaluator)
+
+    def run_quietly() -> None:
+        # An error here is the engine's own search's too: it reports it when it meets it.
+        with contextlib.suppress(Exception):
+            warm_up(game, evaluator, engine.config)
+
+    thread = threading.Thread(target=run_quietly, name="warm-up", daemon=True)
+    thread.start()
+    return thread
+
+
 def _start_position(game: Game, moves: str | None) -> np.ndarray:
     if not moves:
         return game.initial_state()
@@ -273,6 +303,7 @@ def run(args: argparse.Namespace) -> int:
     game = get_game(args.game)
     agent = agent_from_args(args.agent, game, args, args.seed)
     start = _start_position(game, args.position)
+    start_warm_up(agent)
     human = 1 if args.human_first else 2
     interactive = sys.stdin.isatty()
     color = _use_color(args)
