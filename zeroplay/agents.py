@@ -260,17 +260,18 @@ NETWORK_MIN_BATCH = 8
 
 def network_agent(path: str, game: Game, seed: int | None = None,
                   simulations: int | None = None,
-                  rollout_weight: float | None = None, search: str | None = None) -> Agent:
+                  rollout_weight: float | None = None, search: str | None = None,
+                  device: str | None = None) -> Agent:
     """A checkpoint as an agent: PUCT (or ``search="gumbel"``: Gumbel) search guided by the
     network (its leaf values mixed with random playouts by ``rollout_weight``), or the raw
-    policy (``simulations == 0``)."""
+    policy (``simulations == 0``); the network on torch ``device`` (default the CPU)."""
     from zeroplay.checkpoint import CheckpointError, load_checkpoint
     from zeroplay.config import SearchConfig
     from zeroplay.evaluators import MixedEvaluator
     from zeroplay.network import NetworkEvaluator
 
     try:
-        net, _meta = load_checkpoint(path, game)
+        net, _meta = load_checkpoint(path, game, device or "cpu")
     except CheckpointError as error:
         raise AgentSpecError(str(error)) from None
     evaluator = NetworkEvaluator(net)
@@ -309,7 +310,7 @@ def default_agent_spec(game: Game) -> str:
 def make_agent(
     spec: str | None, game: Game, seed: int | None = None, simulations: int | None = None,
     rollout_weight: float | None = None, time_limit: float | None = None,
-    search: str | None = None,
+    search: str | None = None, device: str | None = None,
 ) -> Agent:
     """Build the agent an ``--agent`` spelling names; ``AgentSpecError`` when none.
 
@@ -319,7 +320,8 @@ def make_agent(
     game's default). ``time_limit`` (``--time``) is the seconds a move that ``perfect``
     gives its solver before the shipped network's search plays instead (default 1).
     ``search`` (``--search``) is the tree search of checkpoint and ``mcts`` agents:
-    ``"puct"`` (None: the default) or ``"gumbel"``.
+    ``"puct"`` (None: the default) or ``"gumbel"``. ``device`` (``--device``) is the torch
+    device of checkpoint agents' networks (None: the CPU).
     ``None`` is the default agent for the game (the shipped checkpoint).
     """
     spec = (spec or default_agent_spec(game)).strip()
@@ -331,7 +333,7 @@ def make_agent(
     if search is not None and search not in SEARCH_MODES:
         raise AgentSpecError(f"--search {search}: expected one of {', '.join(SEARCH_MODES)}")
     if spec.endswith(".pt") or "/" in spec or Path(spec).is_file():
-        return network_agent(spec, game, seed, simulations, rollout_weight, search)
+        return network_agent(spec, game, seed, simulations, rollout_weight, search, device)
     if spec == "random":
         return RandomAgent(game, seed)
     if spec == "perfect":
@@ -340,7 +342,7 @@ def make_agent(
         fallback = None
         if game.name == "connect4":  # the solver may not finish in time: the network plays
             fallback = make_agent(None, game, seed, simulations, rollout_weight,
-                                  search=search)
+                                  search=search, device=device)
         return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback)
     if spec.startswith("mcts"):
         count = spec[4:].lstrip(":")

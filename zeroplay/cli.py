@@ -51,12 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
         "play",
         help="play against the engine in the terminal",
         description=(
-            "Play a game against an agent in the terminal. Type a move number, or 'undo', "
-            "'hint', 'help', 'quit'. The last move is marked, in brackets without colour. "
+            "Play a game against an agent in the terminal. Type a move number, or a board "
+            "command: undo, redo, moves, hint, save FILE, load FILE, help (lists them), "
+            "quit. The last move is marked, in brackets without colour. "
             "Evaluations run from -1 (lost) to +1 (won) for the side named; +-1.00 marked "
             "'proven' is a result the search proved. After a game you are offered another "
-            "with colours swapped. With input piped in, plays the moves given (echoing "
-            "each) and stops at end of input."
+            "from the same start, colours swapped. With input piped in, plays the moves "
+            "given (echoing each) and stops at end of input."
         ),
     )
     play.add_argument("--human", action="store_true", help="a human plays one side (default)")
@@ -70,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--position", metavar="MOVES",
                       help="start from the position after these moves (e.g. 4453)")
     play.add_argument("--no-color", action="store_true", help="plain letters, no colours")
+    play.add_argument("--device", default=None,
+                      help="the torch device of the engine's network: cpu (default), cuda, "
+                           "cuda:N")
 
     arena = commands.add_parser(
         "arena",

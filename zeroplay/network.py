@@ -94,8 +94,9 @@ def pick_device(name: str | None = None) -> torch.device:
 
         try:
             device = torch.device(name)
-        except RuntimeError as error:
-            raise UserError(f"--device {name}: {error}") from None
+        except RuntimeError:  # torch's message lists every device type it knows
+            raise UserError(f"--device {name}: not a torch device; use cpu, cuda or "
+                            "cuda:N") from None
         if device.type == "cuda" and not torch.cuda.is_available():
             raise UserError(f"--device {name}: no CUDA GPU is available here")
         return device

@@ -295,6 +295,19 @@ class Searcher:
     def value(self, slot: int) -> float:
         return float(search.root_value(self.tree, slot))
 
+    def move_values(self, slot: int) -> np.ndarray:
+        """Each root move's value for the side to move at the root, by action: exact where
+        the move is proven, else its search average; NaN for moves not visited."""
+        t = self.tree
+        values = np.full(self.game.num_actions, np.nan)
+        start = t.first_child[slot, 0]
+        for child in range(start, start + t.num_children[slot, 0] if start >= 0 else start):
+            if t.solved[slot, child]:  # stored for the side that moved into the child
+                values[t.action[slot, child]] = float(t.solved_value[slot, child])
+            elif t.visits[slot, child] > 0:
+                values[t.action[slot, child]] = t.value_sum[slot, child] / t.visits[slot, child]
+        return values
+
     def root_solved(self, slot: int) -> int | None:
         """The proven result for the side to move at the root (1, 0, -1), or None."""
         if not self.tree.solved[slot, 0]:
