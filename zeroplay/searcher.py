@@ -301,7 +301,9 @@ class Searcher:
         t = self.tree
         values = np.full(self.game.num_actions, np.nan)
         start = t.first_child[slot, 0]
-        for child in range(start, start + t.num_children[slot, 0] if start >= 0 else start):
+        if start < 0:  # the root was never expanded
+            return values
+        for child in range(start, start + t.num_children[slot, 0]):
             if t.solved[slot, child]:  # stored for the side that moved into the child
                 values[t.action[slot, child]] = float(t.solved_value[slot, child])
             elif t.visits[slot, child] > 0:
