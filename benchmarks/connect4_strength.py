@@ -2,8 +2,9 @@
 
     python benchmarks/connect4_strength.py AGENT [--games 100] [--sims N] [--seed S]
         [--rollout-weight W] [--search-option KEY=VALUE ...]
-        [--pons DIR] [--range tune|certify | --positions 200 --skip 0 --sets NAME,...]
-        [--opponents mcts:1000,random] [--record docs/results/NAME.json [--label TEXT]]
+        [--pons DIR] [--range tune|certify|unseen-pons | --positions 200 --skip 0
+        --sets NAME,...] [--opponents mcts:1000,random] [--record docs/results/NAME.json
+        [--label TEXT]]
 
 Matches: 100 games against each opponent (colours alternate, 2-move random openings). The 50
 colour-swapped pairs cover nearly all 49 two-move openings (49 with seed 0, 48 with seeds 1
@@ -17,8 +18,10 @@ outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--p
 
 Named ranges (``zeroplay.evaluation.POSITION_RANGES``, which ``zeroplay eval --range``
 shares): ``--range tune`` is the default selection (the first 200 mistake-possible
-positions of each set: what recipes were chosen by), ``--range certify`` the positions no
-tuning has seen, which targets are certified on. Otherwise ``--skip N`` starts after the
+positions of each set: what recipes were chosen by), ``--range certify`` the shipped
+certification set (fresh positions in the six categories, ``zeroplay/data/certify``; no
+``--pons`` needed), which targets are certified on, and ``--range unseen-pons`` the Pons
+positions no tuning has seen (End-Easy and Begin-Easy only). Otherwise ``--skip N`` starts after the
 first N mistake-possible positions of each set, ``--positions`` counts them and ``--sets``
 picks sets. ``--search-option c_puct=2.5`` (repeatable) overrides a field of the checkpoint
 agent's ``SearchConfig``, e.g. ``c_puct``, ``fpu_value``; tune only on positions outside
@@ -171,12 +174,15 @@ def main() -> None:
                             args.games, opening_plies=2, seed=args.seed)
         report["matches"][opponent] = result.as_dict()
         print(json.dumps({opponent: result.as_dict()}), flush=True)
-    if args.pons:
+    # A shipped range (certify) brings its own label files; the others are Pons'.
+    folder = POSITION_RANGES[args.range].folder if args.range else None
+    labels_dir = folder or (args.pons / "labels" if args.pons else None)
+    if labels_dir is not None:
         agent = with_search_options(
             make_agent(args.agent, CONNECT4, seed=0, simulations=args.sims,
                        rollout_weight=args.rollout_weight), options)
         for name in filter(None, sets):
-            labels = args.pons / "labels" / f"{name}.tsv"
+            labels = labels_dir / f"{name}.tsv"
             if not labels.exists():
                 continue
             try:

@@ -126,7 +126,7 @@ def test_connect4_strength_records_the_strength_tables_rows() -> None:
 
     module = load_benchmark("connect4_strength")
     report = {"agent": "checkpoints/connect4.pt", "sims": None, "seed": 0,
-              "rollout_weight": None, "search_options": {}, "range": "certify", "skip": None,
+              "rollout_weight": None, "search_options": {}, "range": "unseen-pons", "skip": None,
               "matches": {"mcts:1000": {"games": 100, "wins": 98, "draws": 0, "losses": 2,
                                         "score": 0.98, "independent_games": 100.0}},
               "mistakes": {"Test_L3_R1": {"positions": 200, "mistakes": 0, "mistake_rate": 0.0},
@@ -135,9 +135,9 @@ def test_connect4_strength_records_the_strength_tables_rows() -> None:
     record = module.strength_record("shipped-strength", report, games=100, label="shipped")
     assert record["sample"]["positions"] == 400 and record["sample"]["games_per_opponent"] == 100
     table = table_of(record)
-    assert "| shipped | certify: mistake-possible positions 201-400" in table
+    assert "| shipped | unseen-pons: mistake-possible positions 201-400" in table
     assert "| 400 mistake-possible | 1 | 0.25% | 0.044-1.4% |" in table
-    assert ("| shipped | certify, Begin-Easy (Test_L1_R1) | 200 mistake-possible | 1 | 0.5% |"
+    assert ("| shipped | unseen-pons, Begin-Easy (Test_L1_R1) | 200 mistake-possible | 1 | 0.5% |"
             in table)
     strength = table_of({**record, "experiment": "network-strength"})
     assert "| shipped | seed 0: 98-0-2 | 1 / 400 (0.25%) |" in strength

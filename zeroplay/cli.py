@@ -143,10 +143,12 @@ def _add_position_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip", type=_non_negative, default=0, metavar="N",
                         help="leave out the first N positions of each file (before --limit)")
     parser.add_argument("--range", default=None, metavar="NAME",
-                        help="a named range of Pons' mistake-possible positions, with "
-                        "--positions naming Pons' labels: 'tune' (the first 200 of each set, "
-                        "which recipes were chosen by) or 'certify' (positions no tuning has "
-                        "seen); not with --skip or --limit")
+                        help="a named set of Connect Four mistake-possible positions: "
+                        "'certify' (shipped: 200 fresh positions in each of Pons' six "
+                        "categories, which no tuning has seen), or, with --positions naming "
+                        "Pons' labels folder, 'tune' (his first 200 of each set, which "
+                        "recipes were chosen by) or 'unseen-pons' (his End-Easy and "
+                        "Begin-Easy positions 201-400); not with --skip or --limit")
     _add_sims(parser)
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 

@@ -15,7 +15,9 @@ Two denominators, always reported side by side:
 Position sets: tic-tac-toe's 4,520 reachable non-terminal positions, solved here by exact
 minimax; Connect Four positions from label files in the TSV format of
 ``connect4-pons/labels`` (header ``moves  score  scores  best_outcome``), or the set the
-project ships in ``zeroplay/data/connect4_positions.tsv``.
+project ships in ``zeroplay/data/connect4_positions.tsv``. Named ranges
+(``POSITION_RANGES``) split the positions that recipes are tuned on from those that
+certify them.
 """
 
 from __future__ import annotations
@@ -144,29 +146,39 @@ class PositionSet:
 
 @dataclass(frozen=True)
 class PositionRange:
-    """Named positions of Pons' sets: per label file (by name), the mistake-possible
-    positions after its first ``skip``, ``count`` of them (``sets[name] = (skip, count)``)."""
+    """Named positions: per label file (by name), the mistake-possible positions after its
+    first ``skip``, ``count`` of them (``sets[name] = (skip, count)``, None: all). The label
+    files are Pons' (given with ``--positions``) unless ``folder`` names shipped ones."""
 
     description: str
-    sets: dict[str, tuple[int, int]]
+    sets: dict[str, tuple[int, int | None]]
+    folder: Path | None = None
 
 
 PONS_SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+# Package data: fresh positions in Pons' six categories, labelled by the project's solver
+# (benchmarks/make_certification_positions.py).
+CERTIFY_FOLDER = SHIPPED_POSITIONS / "certify"
 # The one place these ranges are defined (``zeroplay eval --range``,
 # ``benchmarks/connect4_strength.py --range``). What has been seen, in mistake-possible
-# positions of each set: the first 200 of all six (the README's agent figures, by which
+# positions of Pons' sets: the first 200 of all six (the README's agent figures, by which
 # recipes were chosen; the raw figures' first 200 rows lie within them); every later one of
 # Begin-Medium, Begin-Hard and Middle-Medium (the search tuning of commit 62ad523, --skip 200
 # --positions 400: 302, 315 and 381, all there are); all of Middle-Easy (whole-set figures in
-# the README). So only End-Easy and Begin-Easy have positions that nothing has seen.
+# the README). So only End-Easy and Begin-Easy have Pons positions that nothing has seen, and
+# the certification set is made of fresh ones.
 POSITION_RANGES = {
     "tune": PositionRange("the first 200 mistake-possible positions of each of Pons' six sets "
                           "(recipes were chosen by them)",
                           {name: (0, 200) for name in PONS_SETS}),
-    "certify": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) and "
-                             "Begin-Easy (Test_L1_R1), which no tuning has seen; the other "
-                             "sets have none left",
-                             {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
+    "certify": PositionRange("the shipped certification set: 200 fresh mistake-possible "
+                             "positions in each of Pons' six categories, in none of his sets, "
+                             "labelled by the project's solver; no tuning has seen them",
+                             {name: (0, None) for name in PONS_SETS}, CERTIFY_FOLDER),
+    "unseen-pons": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) "
+                                 "and Begin-Easy (Test_L1_R1), the only Pons positions no "
+                                 "tuning has seen",
+                                 {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
 }
 
 
@@ -174,14 +186,40 @@ class PositionRangeError(UserError):
     """A ``--range`` that names no range, or that the given label files do not hold."""
 
 
-def select_range(positions: PositionSet, name: str) -> PositionSet:
-    """The positions of the named range (``POSITION_RANGES``) among ``positions``, whose
-    label files are matched to the range's sets by name; ``PositionRangeError`` when the
-    name is unknown or none of the range's sets is among them."""
+def position_range(name: str) -> PositionRange:
+    """The named range; ``PositionRangeError`` listing the names when there is none."""
     found = POSITION_RANGES.get(name)
     if found is None:
         raise PositionRangeError(f"--range {name}: expected one of "
                                  f"{', '.join(POSITION_RANGES)}")
+    return found
+
+
+def range_positions(game: Game, name: str,
+                    paths: Sequence[Path | str] | None = None) -> PositionSet:
+    """The positions of the named range: from its shipped folder (then ``paths`` must be
+    empty), or from the label files ``paths`` (Pons' labels folder)."""
+    found = position_range(name)
+    if found.folder is not None:
+        if paths:
+            raise PositionRangeError(f"--range {name} reads the shipped set in "
+                                     f"{found.folder}: drop --positions")
+        if game.name != "connect4":
+            raise PositionRangeError(f"--range {name} is a Connect Four set, not {game.name}'s")
+        positions = read_positions(game, [found.folder])
+        return replace(select_range(positions, name),
+                       description=f"range {name}: {found.description}")
+    if not paths:
+        raise PositionRangeError(f"--range {name} is made of Pons' positions: give his labels "
+                                 "folder with --positions DIR")
+    return select_range(read_positions(game, paths), name)
+
+
+def select_range(positions: PositionSet, name: str) -> PositionSet:
+    """The positions of the named range (``POSITION_RANGES``) among ``positions``, whose
+    label files are matched to the range's sets by name; ``PositionRangeError`` when the
+    name is unknown or none of the range's sets is among them."""
+    found = position_range(name)
     if not set(found.sets) & set(positions.set_names):
         raise PositionRangeError(f"--range {name}: none of its label files "
                                  f"({', '.join(found.sets)}.tsv) is among the positions "

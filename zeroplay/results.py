@@ -133,6 +133,21 @@ def shipped_strength(records: Records) -> str:
                     rows)
 
 
+def shipped_summary(records: Records) -> str:
+    """The README's short form of ``shipped_strength``: one row per agent and range."""
+    rows = []
+    for record in records["shipped-strength"]:
+        figures = record["figures"]
+        sets = figures["sets"].values()
+        mistakes = sum(item["mistakes"] for item in sets)
+        positions = sum(item["positions"] for item in sets)
+        found, interval = rate(mistakes, positions)
+        rows.append((record["label"], f"`{figures['range']}`",
+                     f"{mistakes} of {count(positions)}", f"{found} ({interval})"))
+    return markdown(("`connect4.pt`", "positions (mistake-possible)", "mistakes",
+                     "rate (95%)"), rows)
+
+
 def network_strength(records: Records) -> str:
     """Each shipped Connect Four network: matches against mcts:1000 and Pons mistakes."""
     rows = []
@@ -224,6 +239,19 @@ def busy_machine(records: Records) -> str:
                          f"{busy:.2f}", f"{busy / quiet:.2f}x"))
     return markdown(("commit", "run", "case", "quiet (s)", "beside the hog (s)", "ratio"),
                     rows)
+
+
+def play_first_move(records: Records) -> str:
+    """The wait for ``play``'s first move, on a first and a second start."""
+    rows = []
+    for record in records["play-first-move"]:
+        for case in record["figures"]["cases"]:
+            rows.append((record["commit"][:13], record["label"], case["start"],
+                         f"{case['think_seconds']:g}", f"{case['seconds_to_prompt']:.2f}",
+                         f"{case['seconds_from_move_to_answer']:.2f}",
+                         "yes" if case["compiling_notice"] else "no"))
+    return markdown(("commit", "run", "start", "move typed after (s)", "to the prompt (s)",
+                     "move to answer (s)", "'compiling' notice"), rows)
 
 
 def actors_throughput(records: Records) -> str:
@@ -402,6 +430,8 @@ def tictactoe_defaults(records: Records) -> str:
 
 TABLES: dict[str, Callable[[Records], str]] = {
     "shipped-strength": shipped_strength,
+    "shipped-summary": shipped_summary,
+    "play-first-move": play_first_move,
     "network-strength": network_strength,
     "gumbel-vs-puct": gumbel_vs_puct,
     "bench": bench,

@@ -19,7 +19,7 @@ from zeroplay.evaluation import (
     PositionSet,
     evaluate_agent,
     load_positions,
-    select_range,
+    range_positions,
     stage_description,
 )
 
@@ -31,9 +31,9 @@ def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:
     if named is not None and (skip or limit):
         raise PositionRangeError(f"--range {named} picks its own positions: drop --skip and "
                                  "--limit")
-    positions = load_positions(game, args.positions)
     if named is not None:
-        return select_range(positions, named)
+        return range_positions(game, named, args.positions)
+    positions = load_positions(game, args.positions)
     return positions.window(skip, limit) if skip or limit else positions
 
 
