@@ -10,9 +10,9 @@ For each --think value, a fresh numba cache folder (NUMBA_CACHE_DIR) is made and
 player's is, so that the "compiling" notice shows when it is printed). Each start records
 the seconds from launch to the first prompt, and from the move (--move, typed --think
 seconds after the prompt appeared: a player thinking) to the engine's answer; that second
-figure is the wait a player sees. The record is appended to the file's "runs", with the
-machine, the commit and the command. Run from the repository root with nothing else heavy
-running.
+figure is the wait a player sees. The record is appended to the record file (the schema of
+docs/results/README.md), with the machine, the commit and the command. Run from the
+repository root with nothing else heavy running.
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+from zeroplay.records import make_record, write_record
 
 NOTICE = "compiling the search engine"
 
@@ -96,25 +98,6 @@ def start_play(game: str, move: str, think: float, cache_dir: str) -> dict:
             "compiling_notice": NOTICE in stderr.text, "answer": answer.strip()}
 
 
-def machine() -> dict:
-    model = "unknown"
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next(line.split(":", 1)[1].strip() for line in lscpu.splitlines()
-                     if line.startswith("Model name"))
-    except (OSError, StopIteration):
-        pass
-    return {"model": model, "cpu_count": os.cpu_count(),
-            "usable_cores": len(os.sched_getaffinity(0))}
-
-
-def commit() -> str:
-    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True)
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True).stdout.strip()
-    return head.stdout.strip() + (" (with uncommitted changes)" if dirty else "")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("out", type=Path, help="the JSON record to append to")
@@ -125,21 +108,19 @@ def main() -> None:
                              "(default 0,10)")
     parser.add_argument("--label", default="", help="a note kept in the record")
     args = parser.parse_args()
-    record = {"machine": machine(), "commit": commit(), "label": args.label,
-              "command": " ".join([Path(sys.executable).name, *sys.argv]),
-              "play": f"python -m zeroplay play --game {args.game} --no-color, "
-                      f"move {args.move} on standard input",
-              "cases": []}
+    play = (f"python -m zeroplay play --game {args.game} --no-color, move {args.move} on "
+            "standard input")
+    cases = []
     for think in (float(value) for value in args.think.split(",")):
         with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache_dir:
             for start in ("first", "second"):
                 result = {"start": start, "think_seconds": think,
                           **start_play(args.game, args.move, think, cache_dir)}
                 print(json.dumps(result), flush=True)
-                record["cases"].append(result)
-    runs = json.loads(args.out.read_text())["runs"] if args.out.exists() else []
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"runs": [*runs, record]}, indent=2) + "\n")
+                cases.append(result)
+    record = make_record("play-first-move", {"cases": cases},
+                         {"starts": len(cases), "play": play}, label=args.label)
+    write_record(args.out, record)
 
 
 if __name__ == "__main__":
