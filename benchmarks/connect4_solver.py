@@ -49,9 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
-from games import CONNECT4
-from games.connect4_solver import FULL_COLUMN, Connect4Solver
 from zeroplay.errors import UserError
+from zeroplay.games import CONNECT4
+from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
 from zeroplay.records import make_record, write_record
 
 DEFAULT_PONS = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/connect4-pons"

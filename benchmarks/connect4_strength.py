@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 
-from games import CONNECT4
 from zeroplay.agents import SearchAgent, make_agent
 from zeroplay.arena import play_match
 from zeroplay.config import SearchConfig
@@ -48,6 +47,7 @@ from zeroplay.evaluation import (
     read_positions,
     select_range,
 )
+from zeroplay.games import CONNECT4
 from zeroplay.records import experiment_of, make_record, write_record
 from zeroplay.runconfig import ConfigError, typed_settings
 

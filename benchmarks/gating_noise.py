@@ -17,11 +17,11 @@ import argparse
 
 import numpy as np
 
-from checkpoints import shipped_checkpoint
-from games import CONNECT4
 from zeroplay.arena import play_match
 from zeroplay.checkpoint import load_checkpoint
+from zeroplay.checkpoints import shipped_checkpoint
 from zeroplay.errors import UserError
+from zeroplay.games import CONNECT4
 from zeroplay.records import make_record, write_record
 from zeroplay.run import gating_agent
 

@@ -36,10 +36,10 @@ import argparse
 import json
 import time
 
-from games import CONNECT4
 from zeroplay.agents import make_agent
 from zeroplay.arena import MatchResult, describe_repeats, opening_moves_for, play_match
 from zeroplay.errors import UserError
+from zeroplay.games import CONNECT4
 from zeroplay.records import make_record, write_record
 
 

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from checkpoints import shipped_checkpoint
-from games import CONNECT4
 from zeroplay.checkpoint import load_checkpoint
+from zeroplay.checkpoints import shipped_checkpoint
+from zeroplay.games import CONNECT4
 from zeroplay.network import NetworkEvaluator
 
 

@@ -6,7 +6,7 @@ raw policy with moves sampled from it (the positions a trained engine meets), ha
 uniformly random moves (the ones it must still handle). From each game one ply is drawn;
 positions already won, where the side to move wins at once (as in Pons' sets), or seen
 before are skipped. Each candidate is labelled by the project's solver
-(``games.connect4_solver``, win/draw/loss per move, within ``--seconds``; candidates it
+(``zeroplay.games.connect4_solver``, win/draw/loss per move, within ``--seconds``; candidates it
 cannot prove in time are skipped, which leans the opening stage towards positions the
 solver finds easier) and kept only where a mistake is possible (some legal move loses the
 best outcome), until each stage (opening: 10 to 14 moves played, middle 15-28, end 29+, as
@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from games import CONNECT4
-from games.connect4_solver import Connect4Solver
 from zeroplay.agents import make_agent
 from zeroplay.evaluation import STAGE_LAST_PLY, stage_index
+from zeroplay.games import CONNECT4
+from zeroplay.games.connect4_solver import Connect4Solver
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "connect4_positions.tsv"
 # Openings are drawn from 10 moves played on: earlier ones take the solver tens of seconds

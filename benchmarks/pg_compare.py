@@ -61,10 +61,10 @@ def train(method: str, game: str, minutes: float, folder: Path,
 
 
 def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
-    from games import get_game
     from zeroplay.agents import RandomAgent, make_agent
     from zeroplay.arena import play_match
     from zeroplay.evaluation import evaluate_agent, load_positions
+    from zeroplay.games import get_game
 
     game = get_game(game_name)
     raw = make_agent(str(checkpoint), game, seed=0, simulations=0)

@@ -13,7 +13,7 @@ import argparse
 import json
 import time
 
-from games import GAMES
+from zeroplay.games import GAMES
 from zeroplay.rollout import playout_many
 
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from games import TICTACTOE as GAME
 from zeroplay.agents import make_agent, network_agent
 from zeroplay.arena import play_match
 from zeroplay.evaluation import evaluate_agent, solved_positions
+from zeroplay.games import TICTACTOE as GAME
 
 
 def policy_accuracy(checkpoint: str) -> tuple[int, int]:

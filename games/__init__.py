@@ -2,7 +2,7 @@
 modules are listed in ``games/registry.py``.
 
 The game modules (and numba) load on first use of ``GAMES``, ``get_game`` or a game's name
-here, so that ``games.registry`` can be read without them.
+here, so that ``zeroplay.games.registry`` can be read without them.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from games.base import STATE_SIZE, AgentDefaults, Game, IllegalMoveError, Rules, Symmetry
-from games.registry import GAME_MODULES
+from zeroplay.games.base import STATE_SIZE, AgentDefaults, Game, IllegalMoveError, Rules, Symmetry
+from zeroplay.games.registry import GAME_MODULES
 
 _LOADED: dict[str, Game] = {}
 
@@ -19,7 +19,7 @@ _LOADED: dict[str, Game] = {}
 def _games() -> dict[str, Game]:
     if not _LOADED:
         for name in GAME_MODULES:
-            _LOADED[name] = importlib.import_module(f"games.{name}").GAME
+            _LOADED[name] = importlib.import_module(f"zeroplay.games.{name}").GAME
     return _LOADED
 
 
@@ -37,7 +37,7 @@ def __getattr__(name: str) -> Any:
         return _games()
     if name in ("CONNECT4", "TICTACTOE"):  # shorthands for the two built-in games
         return get_game(name.lower())
-    raise AttributeError(f"module 'games' has no attribute {name!r}")
+    raise AttributeError(f"module 'zeroplay.games' has no attribute {name!r}")
 
 
 __all__ = ["CONNECT4", "GAMES", "STATE_SIZE", "TICTACTOE", "AgentDefaults", "Game",

@@ -10,7 +10,7 @@ the game:
 * ``STATUS``: ``ONGOING``, ``LAST_MOVER_WON`` or ``DRAW``
 
 The hot rule functions live in compiled form in each game's module (``Rules``) and are
-reached from compiled code through ``games.dispatch`` (integer dispatch keeps numba's cache
+reached from compiled code through ``zeroplay.games.dispatch`` (integer dispatch keeps numba's cache
 working). ``Game`` below is the Python-side description: shapes, symmetries, notation,
 rendering, and the defaults that training and agents start from. A game is one module that
 defines both; ``games/registry.py`` lists the modules.

@@ -22,14 +22,15 @@ import importlib.util
 import os
 from typing import Any
 
-from games.registry import GAME_MODULES
+from zeroplay.games.registry import GAME_MODULES
 
 # Modules with cached kernels that call game rules (directly or through each other).
-DEPENDENT_MODULES = ("games.dispatch", "zeroplay.rollout", "zeroplay.tree", "zeroplay.search",
-                     "zeroplay.gumbel")
+DEPENDENT_MODULES = ("zeroplay.games.dispatch", "zeroplay.rollout", "zeroplay.tree",
+                     "zeroplay.search", "zeroplay.gumbel")
 # What those kernels are built from besides the registered games' modules: their own files
 # and what they inline (the state layout, the random numbers).
-SOURCE_MODULES = ("games.base", "games.registry", *DEPENDENT_MODULES, "zeroplay.rng")
+SOURCE_MODULES = ("zeroplay.games.base", "zeroplay.games.registry", *DEPENDENT_MODULES,
+                  "zeroplay.rng")
 
 
 def _module_file(name: str) -> str | None:
@@ -40,7 +41,7 @@ def _module_file(name: str) -> str | None:
 def stamped_files() -> list[str]:
     """The source files whose contents the dependent kernels' cache entries are stamped with:
     ``SOURCE_MODULES`` and every game module in ``games/registry.py``."""
-    names = [*SOURCE_MODULES, *(f"games.{game}" for game in GAME_MODULES)]
+    names = [*SOURCE_MODULES, *(f"zeroplay.games.{game}" for game in GAME_MODULES)]
     return sorted({path for path in map(_module_file, names) if path is not None})
 
 

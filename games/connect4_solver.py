@@ -5,7 +5,7 @@ where ``k`` is the number of stones the winner has played when it completes four
 win with the 4th stone, 1 with the 21st), a loss scores ``-(22 - k)`` with ``k`` counted for
 the opponent, a draw 0.
 
-The search is a negamax with alpha-beta over bitboards (the layout of ``games.connect4``),
+The search is a negamax with alpha-beta over bitboards (the layout of ``zeroplay.games.connect4``),
 run as a series of null-window probes that narrow ``[lo, hi]`` around the score (Pons' part
 8). It prunes moves that lose at once (playing below an opponent's threat, or leaving a
 second threat unanswered), orders moves by the number of threats they create, centre first
@@ -28,8 +28,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
-from games.connect4 import COLUMN_BITS, HEIGHT, WIDTH
+from zeroplay.games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
+from zeroplay.games.connect4 import COLUMN_BITS, HEIGHT, WIDTH
 
 CELLS = WIDTH * HEIGHT
 MIN_SCORE = -(CELLS // 2) + 3  # -18: the opponent wins with its 4th stone
@@ -352,7 +352,7 @@ def narrow_child_windows(stones, mask, moves, windows, search) -> bool:
 class Connect4Solver:
     """Exact (or win/draw/loss) scores of Connect Four positions, in Pons' convention.
 
-    ``state`` is a ``games.connect4`` state array; positions must not be finished
+    ``state`` is a ``zeroplay.games.connect4`` state array; positions must not be finished
     (``ValueError``). The transposition table lives as long as the solver, so positions
     solved one after another share work; ``reset()`` empties it.
 

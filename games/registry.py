@@ -2,8 +2,8 @@
 game (its compiled rules and its ``GAME``). Importing this file loads nothing else, so the
 command line can list the games before numba starts.
 
-After adding a line, run ``python -m games.make_dispatch`` (importing ``games.dispatch``
-says so in one line if you forget).
+After adding a line, run ``python -m zeroplay.games.make_dispatch`` (importing
+``zeroplay.games.dispatch`` says so in one line if you forget).
 """
 
 GAME_MODULES: tuple[str, ...] = ("tictactoe", "connect4")

@@ -1,7 +1,7 @@
 """A conformance kit for games: ``check_game(game)`` plays random games and checks that the
 game keeps its own promises. The built-in games' tests call it, and so should a new game's:
 
-    from games.testing import check_game
+    from zeroplay.games.testing import check_game
     def test_my_game_conforms():
         check_game(MY_GAME)
 
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from games import dispatch
-from games.base import OCCUPIED, PLY, STATE_SIZE, Game
-from games.registry import GAME_MODULES
+from zeroplay.games import dispatch
+from zeroplay.games.base import OCCUPIED, PLY, STATE_SIZE, Game
+from zeroplay.games.registry import GAME_MODULES
 
 
 def check_game(game: Game, games: int = 200, seed: int = 0) -> None:
@@ -34,7 +34,8 @@ def _fail(game: Game, actions: list[int], promise: str) -> AssertionError:
 
 def _check_description(game: Game) -> None:
     assert game.name in GAME_MODULES, f"{game.name}: not listed in games/registry.py"
-    ids = [__import__(f"games.{name}", fromlist=["GAME_ID"]).GAME_ID for name in GAME_MODULES]
+    ids = [__import__(f"zeroplay.games.{name}", fromlist=["GAME_ID"]).GAME_ID
+           for name in GAME_MODULES]
     assert ids.count(game.game_id) == 1, f"{game.name}: game_id {game.game_id} is not unique"
     assert game.num_actions >= 1 and game.max_game_length >= 1
     assert len(game.board_shape) == 2 and game.num_planes >= 1

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from games.base import (
+from zeroplay.games.base import (
     DRAW,
     LAST_MOVER_WON,
     OCCUPIED,

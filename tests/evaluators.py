@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from games import TICTACTOE
+from zeroplay.games import TICTACTOE
 from zeroplay.perfect import Solver
 
 

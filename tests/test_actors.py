@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 import torch
 
-from games import TICTACTOE
 from zeroplay import actors as actors_module
 from zeroplay.actors import (
     ActorError,
@@ -33,6 +32,7 @@ from zeroplay.actors import (
     merge_deliveries,
 )
 from zeroplay.checkpoint import save_checkpoint
+from zeroplay.games import TICTACTOE
 from zeroplay.network import NetworkConfig, PolicyValueNet
 from zeroplay.replay import held_out_rows, read_samples
 from zeroplay.runconfig import (

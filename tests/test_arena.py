@@ -11,9 +11,9 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from games import CONNECT4, TICTACTOE
 from zeroplay.agents import Agent, Analysis, RandomAgent
 from zeroplay.arena import match_result, play_match, random_openings
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.stats import wilson_interval
 
 

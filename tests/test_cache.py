@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from games import CONNECT4, TICTACTOE
 from zeroplay.cache import CachedEvaluator, position_keys
 from zeroplay.config import SearchConfig
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.perfect import solve_all
 from zeroplay.searcher import Searcher
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from benchmark_script import load_benchmark
 
-from games import CONNECT4
 from zeroplay.evaluation import POSITION_RANGES, read_positions, select_range
+from zeroplay.games import CONNECT4
 
 ROOT = Path(__file__).resolve().parents[1]
 PONS = ROOT.parent / "shared" / "benchmarks" / "connect4-pons"

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from games import GAMES
+from zeroplay.games import GAMES
 from zeroplay.names import GAME_NAMES
 
 
@@ -212,8 +212,8 @@ def test_arena_json_counts_add_up():
 
 
 def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
-    from games import TICTACTOE
     from zeroplay.agents import AgentSpecError, PolicyAgent, RandomAgent, make_agent
+    from zeroplay.games import TICTACTOE
 
     result = zeroplay("arena", "checkpoints/tictactoe.pt", "random", "--game", "tictactoe",
                       "--sims", "0", "--games", "4", "--json")
@@ -228,8 +228,8 @@ def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
 
 
 def test_configure_changes_what_the_next_search_spends():
-    from games import TICTACTOE
     from zeroplay.agents import make_agent
+    from zeroplay.games import TICTACTOE
 
     agent = make_agent("mcts:30", TICTACTOE, simulations=0)
     state = TICTACTOE.initial_state()

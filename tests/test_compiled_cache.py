@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # search.run_compiled): every legal cell gets visits.
 SEARCH_SCRIPT = """
 import numpy as np
-from games import TICTACTOE
+from zeroplay.games import TICTACTOE
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import UniformEvaluator
 from zeroplay.searcher import Searcher
@@ -32,9 +32,9 @@ print("visits:", *searcher.visit_counts(0))
 
 
 def copy_package(destination: Path) -> Path:
-    """games/ and zeroplay/ copied with their compiled caches (when the tests have written
-    them here), so that the first run in the copy loads rather than compiles."""
-    for package in ("games", "zeroplay"):
+    """games/, checkpoints/ and zeroplay/ copied with their compiled caches (when the tests
+    have written them here), so that the first run in the copy loads rather than compiles."""
+    for package in ("games", "checkpoints", "zeroplay"):
         shutil.copytree(ROOT / package, destination / package)
     return destination
 
@@ -109,7 +109,7 @@ def test_a_game_missing_from_the_dispatch_is_one_line(tmp_path):
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [
         "zeroplay arena: error: games/dispatch.py has no rules for tictactoe2 (games/registry.py "
-        "lists tictactoe, connect4, tictactoe2): run python -m games.make_dispatch"]
+        "lists tictactoe, connect4, tictactoe2): run python -m zeroplay.games.make_dispatch"]
 
 
 def project_imports(path: Path) -> set[str]:
@@ -135,19 +135,19 @@ def defines_cached_kernels(path: Path) -> bool:
 
 
 def test_every_kernel_that_calls_game_rules_follows_their_sources():
-    from games.compiled_cache import DEPENDENT_MODULES, SOURCE_MODULES, stamped_files
-    from games.registry import GAME_MODULES
+    from zeroplay.games.compiled_cache import DEPENDENT_MODULES, SOURCE_MODULES, stamped_files
+    from zeroplay.games.registry import GAME_MODULES
 
     kernel_modules = {
         ".".join(path.relative_to(ROOT).with_suffix("").parts): path
         for package in ("games", "zeroplay") for path in (ROOT / package).rglob("*.py")
         if defines_cached_kernels(path)}
-    sources = {*SOURCE_MODULES, *(f"games.{game}" for game in GAME_MODULES)}
+    sources = {*SOURCE_MODULES, *(f"zeroplay.games.{game}" for game in GAME_MODULES)}
     for name, path in kernel_modules.items():
         imports = project_imports(path)
-        if name == "games.dispatch" or imports & set(DEPENDENT_MODULES):
+        if name == "zeroplay.games.dispatch" or imports & set(DEPENDENT_MODULES):
             assert name in DEPENDENT_MODULES, f"{name} calls game rules: list it"
         if name in DEPENDENT_MODULES:  # what its kernels are built from is stamped
-            built_from = {m for m in imports if m in kernel_modules or m == "games.base"}
+            built_from = {m for m in imports if m in kernel_modules or m == "zeroplay.games.base"}
             assert built_from <= sources, f"{name} uses {built_from - sources}: stamp them"
     assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "search.py"}

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import reference_rules as rules
 
-from games import CONNECT4
-from games.base import DRAW, STATUS
-from games.connect4_solver import FULL_COLUMN, Connect4Solver
+from zeroplay.games import CONNECT4
+from zeroplay.games.base import DRAW, STATUS
+from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
 
 PONS = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "connect4-pons"
 

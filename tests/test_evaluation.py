@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 import reference_rules as rules
 
-from games import CONNECT4, TICTACTOE
 from zeroplay import evaluation
 from zeroplay.agents import Agent, Analysis, PolicyAgent, make_agent
 from zeroplay.evaluation import (
@@ -25,6 +24,7 @@ from zeroplay.evaluation import (
     read_positions,
     solved_positions,
 )
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 
 ROOT = Path(__file__).resolve().parent.parent

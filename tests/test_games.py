@@ -1,4 +1,4 @@
-"""The game registry and the conformance kit every game is held to (games.testing)."""
+"""The game registry and the conformance kit every game is held to (zeroplay.games.testing)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game
-from games.make_dispatch import source
-from games.registry import GAME_MODULES
-from games.testing import check_game
 from zeroplay.agents import make_agent
+from zeroplay.games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game
+from zeroplay.games.make_dispatch import source
+from zeroplay.games.registry import GAME_MODULES
+from zeroplay.games.testing import check_game
 from zeroplay.names import GAME_NAMES
 from zeroplay.runconfig import default_config
 
@@ -33,11 +33,11 @@ def test_the_registry_is_the_one_list_of_games():
 
 
 def test_dispatch_is_generated_from_the_registry():
-    result = subprocess.run([sys.executable, "-m", "games.make_dispatch", "--check"],
+    result = subprocess.run([sys.executable, "-m", "zeroplay.games.make_dispatch", "--check"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     with_chess = source(("tictactoe", "connect4", "chess"))  # a new game gets its branches
-    assert "from games import chess, connect4, tictactoe" in with_chess
+    assert "from zeroplay.games import chess, connect4, tictactoe" in with_chess
     assert with_chess.count("if game_id == chess.GAME_ID:") == 4
 
 

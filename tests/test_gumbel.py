@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from evaluators import PerfectTicTacToe
 
-from games import CONNECT4, TICTACTOE
 from zeroplay import gumbel
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.perfect import solve_all
 from zeroplay.searcher import Searcher
 

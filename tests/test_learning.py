@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import torch
 
-from games import CONNECT4, TICTACTOE
 from zeroplay import network
 from zeroplay.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from zeroplay.errors import UserError
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.network import (
     NetworkConfig,
     NetworkEvaluator,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import reference_rules as rules
 
-from games import CONNECT4, TICTACTOE, IllegalMoveError
+from zeroplay.games import CONNECT4, TICTACTOE, IllegalMoveError
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 

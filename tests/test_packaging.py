@@ -30,8 +30,18 @@ def installed(tmp_path_factory) -> Path:
         pytest.skip(f"no wheel could be built here: {build.stderr.strip()[-200:]}")
     wheel = next(work.glob("zeroplay-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
-    assert "checkpoints/connect4.pt" in names and "checkpoints/tictactoe.pt" in names
+    assert "zeroplay/checkpoints/connect4.pt" in names
+    assert "zeroplay/checkpoints/tictactoe.pt" in names
     assert "zeroplay/data/connect4_positions.tsv" in names  # eval's default Connect Four set
+    # Every module of the package and of games/ is in it (pyproject lists packages by name),
+    # and it installs no top-level name but zeroplay (a user's games.py cannot shadow it).
+    for folder, installed_as in (("zeroplay", "zeroplay"), ("games", "zeroplay/games")):
+        for module in (ROOT / folder).rglob("*.py"):
+            if "__pycache__" not in module.parts:
+                inside = module.relative_to(ROOT / folder).as_posix()
+                assert f"{installed_as}/{inside}" in names, inside
+    assert {name.split("/")[0] for name in names} == {
+        "zeroplay", "zeroplay-0.1.0.dist-info"}
     site = work / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
                     str(site), str(wheel)], check=True, capture_output=True, timeout=300)
@@ -47,8 +57,9 @@ def run_installed(site: Path, cwd: Path, *args: str,
 
 def test_an_installed_wheel_plays_its_shipped_network(installed, tmp_path):
     where = run_installed(installed, tmp_path, "-c",
-                          "import zeroplay, checkpoints; print(zeroplay.__file__); "
-                          "print(checkpoints.shipped_checkpoint('connect4'))")
+                          "import zeroplay, zeroplay.checkpoints as shipped; "
+                          "print(zeroplay.__file__); "
+                          "print(shipped.shipped_checkpoint('connect4'))")
     module, checkpoint = where.stdout.split()
     assert module.startswith(str(installed)) and checkpoint.startswith(str(installed))
     result = run_installed(installed, tmp_path, "-m", "zeroplay", "play", "--human", "--game",
@@ -60,7 +71,7 @@ def test_an_installed_wheel_plays_its_shipped_network(installed, tmp_path):
 def test_a_missing_shipped_network_is_said_in_one_line(installed, tmp_path):
     site = tmp_path / "site"
     subprocess.run(["cp", "-r", str(installed), str(site)], check=True)
-    (site / "checkpoints" / "connect4.pt").unlink()
+    (site / "zeroplay" / "checkpoints" / "connect4.pt").unlink()
     result = run_installed(site, tmp_path, "-m", "zeroplay", "play", "--human", "--game",
                            "connect4", stdin="quit\n")
     assert result.returncode == 2

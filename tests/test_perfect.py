@@ -81,9 +81,9 @@ def test_bad_time_is_one_line():
 def test_the_shipped_position_set_is_stratified_and_solver_labelled():
     import numpy as np
 
-    from games import CONNECT4
-    from games.connect4_solver import Connect4Solver
     from zeroplay.evaluation import load_positions
+    from zeroplay.games import CONNECT4
+    from zeroplay.games.connect4_solver import Connect4Solver
 
     positions = load_positions(CONNECT4)  # zeroplay/data/connect4_positions.tsv
     counts = np.bincount(positions.stages, minlength=3)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from games import TICTACTOE
+from zeroplay.games import TICTACTOE
 from zeroplay.network import NetworkConfig, PolicyValueNet, masked_log_softmax
 from zeroplay.pg import losses
 from zeroplay.pg.config import (
@@ -383,8 +383,8 @@ def test_a_short_run_improves_on_random(tmp_path):
 def test_connect_four_runs_are_measured_on_the_shipped_positions():
     # best.pt of a Connect Four run is chosen by the raw policy's mistakes on the shipped
     # 300 labelled positions (as the AlphaZero loop's), not by a score against random.
-    from games import CONNECT4
     from zeroplay.evaluation import evaluate_agent, load_positions
+    from zeroplay.games import CONNECT4
     from zeroplay.pg.evaluation import PolicyEvaluation, RawPolicyAgent
 
     torch.manual_seed(3)

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from games import TICTACTOE
 from zeroplay.agents import make_agent
 from zeroplay.errors import UserError
 from zeroplay.evaluation import evaluate_agent, solved_positions
+from zeroplay.games import TICTACTOE
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

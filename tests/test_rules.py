@@ -9,8 +9,8 @@ import pytest
 import reference_rules as rules
 from numba import njit
 
-from games import CONNECT4, TICTACTOE, Game, IllegalMoveError, dispatch
-from games.base import OCCUPIED, STATE_SIZE, STATUS, STONES
+from zeroplay.games import CONNECT4, TICTACTOE, Game, IllegalMoveError, dispatch
+from zeroplay.games.base import OCCUPIED, STATE_SIZE, STATUS, STONES
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 

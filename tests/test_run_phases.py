@@ -19,9 +19,9 @@ import torch
 from evaluators import PerfectTicTacToe
 from tiny_runs import TINY
 
-from games import TICTACTOE
 from zeroplay import run as run_module
 from zeroplay.arena import match_result
+from zeroplay.games import TICTACTOE
 from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 from zeroplay.perfect import solve_all
 from zeroplay.replay import ReplayBuffer, read_samples, window_size
@@ -228,7 +228,7 @@ def test_positions_before_a_random_move_learn_their_search_value():
 
 
 def test_random_openings_start_games_at_many_plies_none_recorded_or_over():
-    from games.base import PLY
+    from zeroplay.games.base import PLY
     from zeroplay.selfplay import random_opening
 
     rng = np.random.default_rng(0)

@@ -270,8 +270,8 @@ def test_a_missing_optimizer_file_stops_the_resume(tmp_path, kind):
 def test_a_run_started_from_init_resumes_with_its_starting_command(tmp_path):
     """--init's checkpoint, not --config, gave the run its network: the same command with
     both resumes, where the network settings differ only from the config file's."""
-    from games import TICTACTOE
     from zeroplay.checkpoint import save_checkpoint
+    from zeroplay.games import TICTACTOE
     from zeroplay.network import PolicyValueNet
 
     init = tmp_path / "start.pt"

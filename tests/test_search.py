@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from games import CONNECT4, TICTACTOE
 from zeroplay import rng as rng_mod
 from zeroplay import search
 from zeroplay.agents import make_agent, rollout_mcts
 from zeroplay.arena import play_match
 from zeroplay.config import ROLLOUT_SEARCH, SearchConfig
 from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.searcher import Searcher
 
 

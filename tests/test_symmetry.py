@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import reference_rules as rules
 
-from games import CONNECT4, TICTACTOE
+from zeroplay.games import CONNECT4, TICTACTOE
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 

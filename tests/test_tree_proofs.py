@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from games import CONNECT4, TICTACTOE, Game
-from games.base import LAST_MOVER_WON, ONGOING, STATUS
-from games.connect4_solver import Connect4Solver
 from zeroplay.agents import SearchAgent
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.games import CONNECT4, TICTACTOE, Game
+from zeroplay.games.base import LAST_MOVER_WON, ONGOING, STATUS
+from zeroplay.games.connect4_solver import Connect4Solver
 from zeroplay.perfect import Solver
 from zeroplay.searcher import Searcher
 from zeroplay.tree import compact, make_room, make_tree

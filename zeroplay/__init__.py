@@ -7,7 +7,16 @@ command line's ``--help``) stays quick.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
+
+# The repository keeps games/ and checkpoints/ beside this package; an install maps them
+# under it (pyproject's package-dir). Run from a checkout, find them there, so both
+# layouts import the same names (zeroplay.games, zeroplay.checkpoints).
+_CHECKOUT = Path(__file__).resolve().parent.parent
+if (not (Path(__file__).parent / "games").is_dir()
+        and (_CHECKOUT / "games" / "registry.py").is_file()):
+    __path__.append(str(_CHECKOUT))
 
 __version__ = "0.1.0"
 

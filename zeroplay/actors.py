@@ -39,9 +39,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from games import get_game
 from zeroplay.checkpoint import load_checkpoint
 from zeroplay.errors import UserError
+from zeroplay.games import get_game
 from zeroplay.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.runconfig import SelfPlayConfig
 from zeroplay.selfplay import Samples, SelfPlayStats, play_games

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from games import Game
 from zeroplay.errors import UserError
+from zeroplay.games import Game
 from zeroplay.names import AGENT_HELP, SEARCH_MODES
 
 
@@ -83,7 +83,7 @@ class RandomAgent(Agent):
 
 class PerfectAgent(Agent):
     """Perfect play, random among the best moves: exact minimax for tic-tac-toe; for
-    Connect Four the solver (``games.connect4_solver``) where it proves every move within
+    Connect Four the solver (``zeroplay.games.connect4_solver``) where it proves every move within
     ``seconds``, else the ``fallback`` agent's choice (the analysis says ``exact=False``)."""
 
     name = "perfect"
@@ -95,7 +95,7 @@ class PerfectAgent(Agent):
         self.seconds = seconds
         self.fallback = fallback
         if game.name == "connect4":
-            from games.connect4_solver import Connect4Solver
+            from zeroplay.games.connect4_solver import Connect4Solver
 
             self.connect4 = Connect4Solver()
         else:
@@ -299,7 +299,7 @@ def network_agent(path: str, game: Game, seed: int | None = None,
 def default_agent_spec(game: Game) -> str:
     """The shipped checkpoint for ``game``; ``AgentSpecError`` when this install lacks it
     (never a silent stand-in)."""
-    from checkpoints import shipped_checkpoint
+    from zeroplay.checkpoints import shipped_checkpoint
 
     path = shipped_checkpoint(game.name)
     if path is None:

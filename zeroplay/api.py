@@ -17,10 +17,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from games import Game, get_game
 from zeroplay.agents import Agent, make_agent
 from zeroplay.arena import MatchResult
 from zeroplay.arena import play_match as _play_match
+from zeroplay.games import Game, get_game
 from zeroplay.runconfig import RunConfig, from_toml
 
 

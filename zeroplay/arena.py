@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from games import Game
 from zeroplay.agents import Agent
+from zeroplay.games import Game
 from zeroplay.stats import wilson_interval
 
 

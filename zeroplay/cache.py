@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from games import Game
+from zeroplay.games import Game
 
 _MULTIPLIER = np.uint64(0x9E3779B97F4A7C15)  # odd: multiplication permutes the 64-bit words
 _EMPTY = np.uint64(0)

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import torch
 
-from games import Game, get_game
 from zeroplay import __version__
 from zeroplay.errors import UserError
+from zeroplay.games import Game, get_game
 from zeroplay.network import NetworkConfig, PolicyValueNet
 from zeroplay.runfolder import atomic_write_bytes  # the file and its folder synced
 
@@ -28,7 +28,7 @@ def shipped_names() -> list[str]:
     ``["connect4", "tictactoe"]``."""
     from importlib import resources
 
-    import checkpoints
+    import zeroplay.checkpoints as checkpoints
 
     return sorted(entry.name.removesuffix(".pt") for entry in resources.files(checkpoints)
                   .iterdir() if entry.name.endswith(".pt"))
@@ -43,7 +43,7 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
     """The checkpoint file ``name_or_path`` names: that file when it exists, else the shipped
     network of that name (``connect4``, ``connect4.pt``: found in the installed package, from
     any directory); ``CheckpointError`` naming the shipped ones when neither."""
-    from checkpoints import shipped_checkpoint
+    from zeroplay.checkpoints import shipped_checkpoint
 
     path = Path(name_or_path)
     if path.is_file():

@@ -21,9 +21,9 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any
 
-from games import GAME_MODULES, get_game
-from games.base import AgentDefaults
 from zeroplay.config import ROLLOUT_SEARCH, SearchConfig
+from zeroplay.games import GAME_MODULES, get_game
+from zeroplay.games.base import AgentDefaults
 from zeroplay.names import SEARCH_MODES
 
 DOC_PATH = Path(__file__).resolve().parent.parent / "docs" / "CONFIG.md"

@@ -28,9 +28,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from games import Game, IllegalMoveError
-from games.base import PLY
 from zeroplay.errors import UserError
+from zeroplay.games import Game, IllegalMoveError
+from zeroplay.games.base import PLY
 from zeroplay.stats import wilson_interval
 
 if TYPE_CHECKING:

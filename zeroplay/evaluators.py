@@ -12,8 +12,8 @@ from typing import Protocol
 
 import numpy as np
 
-from games import Game
 from zeroplay import search
+from zeroplay.games import Game
 
 
 class Evaluator(Protocol):

@@ -1,6 +1,6 @@
 """Names the CLI shows before any heavy module loads (numba, torch)."""
 
-from games.registry import GAME_MODULES
+from zeroplay.games.registry import GAME_MODULES
 
 GAME_NAMES = GAME_MODULES  # a game's name is its module's
 AGENT_HELP = (

@@ -11,8 +11,8 @@ from torch import nn
 from torch.nn import functional
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from games import Game
 from zeroplay.config import setting
+from zeroplay.games import Game
 from zeroplay.names import PRECISIONS
 
 

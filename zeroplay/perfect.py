@@ -7,8 +7,8 @@ from functools import cache, lru_cache
 
 import numpy as np
 
-from games import Game
-from games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
+from zeroplay.games import Game
+from zeroplay.games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
 
 
 class Solver:
@@ -62,7 +62,7 @@ def solve_all(game: Game) -> tuple[SolvedPosition, ...]:
 
 @cache
 def _solve_all(name: str) -> tuple[SolvedPosition, ...]:
-    from games import dispatch, get_game
+    from zeroplay.games import dispatch, get_game
 
     game = get_game(name)
     values: dict[tuple[int, int], int] = {}

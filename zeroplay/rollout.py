@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from games import dispatch
-from games.base import LAST_MOVER_WON, PLY, STATE_SIZE, STATUS
 from zeroplay import rng as rng_mod
+from zeroplay.games import dispatch
+from zeroplay.games.base import LAST_MOVER_WON, PLY, STATE_SIZE, STATUS
 
 MAX_ACTIONS = 64  # scratch size for legal masks; every game here has fewer actions
 

@@ -33,7 +33,6 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from games import Game, get_game
 from zeroplay import runfolder
 from zeroplay.actors import ActorSettings, actor_summary, make_actors, merge_deliveries
 from zeroplay.agents import SearchAgent, make_agent
@@ -42,6 +41,7 @@ from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkp
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.evaluation import load_positions, raw_network_mistake_rate
+from zeroplay.games import Game, get_game
 from zeroplay.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.replay import ReplayBuffer
 from zeroplay.runconfig import (

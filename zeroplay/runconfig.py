@@ -130,7 +130,7 @@ class RunConfig:
 def default_config(game: str) -> RunConfig:
     """The committed default configuration for ``game``: the dataclasses' defaults under the
     game's own ``run_defaults`` (declared in its module)."""
-    from games import get_game
+    from zeroplay.games import get_game
 
     return _apply(RunConfig(game=game), dict(get_game(game).run_defaults), "the defaults")
 
@@ -228,7 +228,7 @@ def from_toml(text: str, game: str) -> RunConfig:
 def validate(config: RunConfig) -> RunConfig:
     """Check every setting against its range, and that the searches it asks for fit in
     memory, before any work starts; ``ConfigError`` names the first offence."""
-    from games import get_game
+    from zeroplay.games import get_game
     from zeroplay.searcher import check_tree_fits
 
     try:

@@ -21,9 +21,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from games import dispatch
-from games.base import STATE_SIZE
 from zeroplay import rng as rng_mod
+from zeroplay.games import dispatch
+from zeroplay.games.base import STATE_SIZE
 from zeroplay.rollout import playout_with
 from zeroplay.tree import init_node, make_room, try_prove
 

@@ -9,11 +9,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from games import STATE_SIZE, Game
 from zeroplay import gumbel, search, tree
 from zeroplay.config import SearchConfig
 from zeroplay.errors import UserError
 from zeroplay.evaluators import Evaluator
+from zeroplay.games import STATE_SIZE, Game
 from zeroplay.rng import make_seeds
 
 

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from games import STATE_SIZE, Game
-from games.base import PLY
 from zeroplay.cache import CachedEvaluator
 from zeroplay.config import SearchConfig
+from zeroplay.games import STATE_SIZE, Game
+from zeroplay.games.base import PLY
 from zeroplay.runconfig import SelfPlayConfig
 from zeroplay.searcher import Searcher
 

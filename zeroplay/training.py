@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from games import Game
+from zeroplay.games import Game
 from zeroplay.network import PolicyValueNet, masked_log_softmax, memory_format_for
 from zeroplay.runconfig import TrainingConfig
 from zeroplay.selfplay import Samples

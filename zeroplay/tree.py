@@ -14,8 +14,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from games import dispatch
-from games.base import LAST_MOVER_WON, ONGOING, STATE_SIZE, STATUS
+from zeroplay.games import dispatch
+from zeroplay.games.base import LAST_MOVER_WON, ONGOING, STATE_SIZE, STATUS
 
 
 class Tree(NamedTuple):

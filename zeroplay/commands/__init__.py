@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from games import Game
 from zeroplay.agents import Agent, make_agent
+from zeroplay.games import Game
 
 
 def agent_from_args(spec: str | None, game: Game, args: argparse.Namespace,

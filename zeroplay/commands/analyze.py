@@ -7,9 +7,9 @@ import json
 import sys
 from typing import TextIO
 
-from games import IllegalMoveError, get_game
 from zeroplay.agents import Agent
 from zeroplay.commands import agent_from_args
+from zeroplay.games import IllegalMoveError, get_game
 
 
 def analyze_line(game, agent: Agent, line: str) -> dict:

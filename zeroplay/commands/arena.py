@@ -8,7 +8,6 @@ import sys
 
 from tqdm import tqdm
 
-from games import Game, get_game
 from zeroplay.arena import (
     MatchResult,
     describe_elo,
@@ -18,6 +17,7 @@ from zeroplay.arena import (
     plural,
 )
 from zeroplay.commands import agent_from_args
+from zeroplay.games import Game, get_game
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,10 +9,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from games import CONNECT4, GAMES, Game
 from zeroplay.agents import rollout_mcts
 from zeroplay.config import SearchConfig
 from zeroplay.evaluators import UniformEvaluator
+from zeroplay.games import CONNECT4, GAMES, Game
 from zeroplay.searcher import Searcher
 
 
@@ -109,8 +109,8 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
     ``search`` picks PUCT or Gumbel root search."""
     import torch
 
-    from checkpoints import shipped_checkpoint
     from zeroplay.checkpoint import load_checkpoint
+    from zeroplay.checkpoints import shipped_checkpoint
     from zeroplay.network import NetworkEvaluator, PolicyValueNet
     from zeroplay.runconfig import default_config
     from zeroplay.selfplay import play_games

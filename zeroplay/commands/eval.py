@@ -9,7 +9,6 @@ import textwrap
 
 from tqdm import tqdm
 
-from games import Game, get_game
 from zeroplay.commands import agent_from_args
 from zeroplay.evaluation import (
     STAGES,
@@ -22,6 +21,7 @@ from zeroplay.evaluation import (
     select_range,
     stage_description,
 )
+from zeroplay.games import Game, get_game
 
 
 def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:

@@ -10,11 +10,11 @@ import os
 import sys
 import threading
 
-from games import Game, IllegalMoveError, get_game
 from zeroplay.agents import Agent
 from zeroplay.commands import agent_from_args
 from zeroplay.commands.play_session import EVALUATION_NOTE, HumanGame, searching_agent, short
 from zeroplay.errors import UserError
+from zeroplay.games import Game, IllegalMoveError, get_game
 
 
 def _use_color(args: argparse.Namespace) -> bool:

@@ -9,8 +9,8 @@ import time
 
 import numpy as np
 
-from games import Game, IllegalMoveError
 from zeroplay.agents import Agent, Analysis, PerfectAgent, SearchAgent
+from zeroplay.games import Game, IllegalMoveError
 
 EVALUATION_NOTE = ("Evaluations: -1.00 lost, 0.00 even, +1.00 won, for the side named; "
                    "'proven' marks a result the search proved.")

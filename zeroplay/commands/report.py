@@ -6,8 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from games import get_game
 from zeroplay.errors import UserError
+from zeroplay.games import get_game
 
 
 def _labels(paths: list[Path]) -> list[str]:

@@ -20,9 +20,9 @@ import numpy as np
 import torch
 import torch.multiprocessing as mp
 
-from games import Game, get_game
 from zeroplay.actors import ActorDeaths, crash_point
 from zeroplay.errors import UserError
+from zeroplay.games import Game, get_game
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import losses
 from zeroplay.pg.algorithms import (

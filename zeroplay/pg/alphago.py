@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from games import Game
+from zeroplay.games import Game
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import losses
 from zeroplay.pg.algorithms import value_parameters

@@ -9,9 +9,9 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from games import Game
 from zeroplay.agents import Agent, Analysis, PerfectAgent, RandomAgent
 from zeroplay.arena import play_match
+from zeroplay.games import Game
 from zeroplay.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.pg.config import EvaluationConfig
 from zeroplay.pg.rollouts import encode_all, policy_and_value

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from games import Game
-from games.base import PLY
+from zeroplay.games import Game
+from zeroplay.games.base import PLY
 from zeroplay.network import PolicyValueNet, masked_log_softmax
 
 

@@ -34,9 +34,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from games import Game, get_game
 from zeroplay import runfolder
 from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
+from zeroplay.games import Game, get_game
 from zeroplay.network import PolicyValueNet
 from zeroplay.pg import algorithms
 from zeroplay.pg.config import PGConfig, apply_settings, default_config, from_toml, to_toml
