@@ -37,9 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from games import CONNECT4
-from games.connect4_solver import FULL_COLUMN, Connect4Solver
 from zeroplay.evaluation import PONS_SETS
+from zeroplay.games import CONNECT4
+from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "certify"
 HEADER = "moves\tscore\tscores\tbest_outcome\n"

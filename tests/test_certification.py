@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from benchmark_script import load_benchmark
 
-from games import CONNECT4
 from zeroplay.evaluation import (
     CERTIFY_FOLDER,
     PONS_SETS,
@@ -24,6 +23,7 @@ from zeroplay.evaluation import (
     read_positions,
     select_range,
 )
+from zeroplay.games import CONNECT4
 
 ROOT = Path(__file__).resolve().parents[1]
 PONS = ROOT.parent / "shared" / "benchmarks" / "connect4-pons"
@@ -125,7 +125,7 @@ def test_no_certification_position_is_a_pons_position_by_any_move_order_or_mirro
 def test_a_sample_of_labels_matches_the_solver_again():
     # The end-game and middle-game rows solve in milliseconds: solving them again with a
     # fresh table must give the same exact scores.
-    from games.connect4_solver import FULL_COLUMN, Connect4Solver
+    from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
     solver = Connect4Solver()
     for name in ("Test_L3_R1", "Test_L2_R1"):
         for moves, _, scores, _ in shipped_rows(name)[:10]:
