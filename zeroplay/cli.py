@@ -108,7 +108,37 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pg(commands)
     _add_eval(commands)
     _add_report(commands)
+    _add_serve(commands)
     return parser
+
+
+def _add_serve(commands) -> None:
+    serve = commands.add_parser(
+        "serve", help="play, analyse and watch training in the browser",
+        description=(
+            "Start a local web server: play any game against an agent by clicking, with the "
+            "search's analysis streamed as it thinks (each move's prior, visits and value, "
+            "the evaluation bar, the principal variation, the solver's exact scores where "
+            "the game has one, and mistakes marked), and the run folders under --runs as "
+            "live plots with playable checkpoints. Needs the web extra (pip install -e "
+            "'.[web]'). Ctrl-C stops it."
+        ),
+    )
+    _add_game(serve, required=False)
+    serve.add_argument("--agent", default=None,
+                       help=f"the page's default engine: {AGENT_HELP} (default: the shipped "
+                       "network)")
+    serve.add_argument("--runs", metavar="DIR", default=None,
+                       help="a folder of run folders to list, plot and play")
+    serve.add_argument("--host", default="127.0.0.1",
+                       help="address to listen on (default 127.0.0.1: this machine only)")
+    serve.add_argument("--port", type=_port, default=8000, help="port (default 8000)")
+
+
+def _port(text: str) -> int:
+    if not text.isdigit() or not 0 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port from 0 to 65535, got {text!r}")
+    return int(text)
 
 
 EVAL_DESCRIPTION = (
@@ -405,6 +435,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from zeroplay.commands.eval import run
         elif args.command == "report":
             from zeroplay.commands.report import run
+        elif args.command == "serve":
+            from zeroplay.commands.serve import run
         else:
             parser.error(f"unknown command {args.command}")
         if args.command != "report":  # report needs no torch
