@@ -5,6 +5,7 @@ scores and mistakes, run folders, and the safety limits (sizes, names, traversal
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import signal
 import socket
@@ -224,6 +225,22 @@ def test_web_runs_list_metrics_and_checkpoints(client):
     wrong_game = client.post("/api/analyse", json={"game": "connect4",
                                                    "agent": "run:ttt/best.pt"})
     assert "tictactoe network" in error_of(wrong_game, 400)
+
+
+def test_web_page_and_assets_are_local(client):
+    """Nothing the page loads comes from elsewhere: it must work offline (no CDN)."""
+    page = client.get("/")
+    assert page.status_code == 200 and "<script" in page.text
+    references = re.findall(r'(?:src|href)="([^"]*)"', page.text)
+    assert references and all(ref.startswith(("/static/", "data:")) for ref in references)
+    for ref in references:
+        if ref.startswith("/static/"):
+            assert client.get(ref).status_code == 200, ref
+    assert client.get("/static/uPlot.LICENSE").status_code == 200
+    script = client.get("/static/app.js").text
+    # The one absolute URL is SVG's XML namespace, a name that is never fetched.
+    assert set(re.findall(r"https?://[^\"' )]+", script)) == {"http://www.w3.org/2000/svg"}
+    assert "fetch(`/api/" in script or 'fetch("/api/' in script or "fetch(path" in script
 
 
 def free_port() -> int:

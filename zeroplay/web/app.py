@@ -158,9 +158,9 @@ def create_app(game: str | None = None, agent: str | None = None,
             except engine.ClientGoneError:
                 pass
             except RequestError as error:
-                emit("error", {"error": str(error)})
+                emit("failure", {"error": str(error)})
             except Exception as error:  # reported to the page in one line, not a hang
-                emit("error", {"error": f"analysis failed: {type(error).__name__}: {error}"})
+                emit("failure", {"error": f"analysis failed: {type(error).__name__}: {error}"})
             finally:
                 emit("end", None)
 

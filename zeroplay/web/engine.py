@@ -215,6 +215,22 @@ def principal_variation(game: Game, searcher, length: int = 12) -> list[str]:
     return line
 
 
+def root_move_values(game: Game, searcher) -> dict[str, float]:
+    """Each searched root move's value for the side to move at the root: the mean of its
+    subtree (a child's sums are kept from the view of the side that moved into it), or its
+    proven result."""
+    tree = searcher.tree
+    start, count = int(tree.first_child[0, 0]), int(tree.num_children[0, 0])
+    values = {}
+    for child in range(max(start, 0), max(start, 0) + (count if start >= 0 else 0)):
+        move = game.format_move(int(tree.action[0, child]))
+        if tree.solved[0, child]:
+            values[move] = float(tree.solved_value[0, child])
+        elif tree.visits[0, child] > 0:
+            values[move] = round(float(tree.value_sum[0, child]) / int(tree.visits[0, child]), 4)
+    return values
+
+
 def root_priors(game: Game, searcher) -> dict[str, float]:
     tree = searcher.tree
     start, count = int(tree.first_child[0, 0]), int(tree.num_children[0, 0])
@@ -289,7 +305,8 @@ class _StreamingAgent(Agent):
         root_visits = int(tree.visits[0, 0])
         value = -float(tree.value_sum[0, 0]) / root_visits if root_visits else 0.0
         return {"simulations": sum(visits.values()), "visits": visits,
-                "value": round(value, 4), "pv": principal_variation(game, self.searcher)}
+                "value": round(value, 4), "values": root_move_values(game, self.searcher),
+                "pv": principal_variation(game, self.searcher)}
 
     def _so_far(self, state: np.ndarray) -> Analysis:
         searcher = self.searcher
@@ -324,6 +341,7 @@ def analyse(game: Game, spec: str | None, moves: str, simulations: int | None,
     if streaming.searcher is not None and not record["terminal"]:
         record["pv"] = principal_variation(game, streaming.searcher)
         record["prior"] = root_priors(game, streaming.searcher)
+        record["values"] = root_move_values(game, streaming.searcher)
         record["simulations"] = int(sum(record.get("visits", {}).values()))
     record["timed_out"] = streaming.timed_out
     return record
