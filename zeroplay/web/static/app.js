@@ -535,4 +535,6 @@ function drawRunPlots(records) {
   });
 }
 
+window.zeroplayPosition = () => state.position; // for the browser tests
+
 start().catch((error) => { say(error.message); setStatus("error"); });
