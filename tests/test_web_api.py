@@ -293,3 +293,32 @@ def test_serve_refuses_a_bad_runs_folder_and_warns_when_exposed(tmp_path):
         assert server.wait(timeout=30) == 0
     finally:
         server.kill()
+
+
+def test_serve_stops_a_streamed_search_when_its_client_leaves():
+    port = free_port()
+    server = subprocess.Popen([sys.executable, "-m", "zeroplay", "serve", "--port", str(port),
+                               "--max-sims", "200000"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        answer(port, "/api/games")
+        # 30 s of the network's search (200,000 simulations take far longer here), in a
+        # stream the client drops after its first snapshot.
+        query = "game=connect4&agent=network&seconds=30"
+        with socket.create_connection(("127.0.0.1", port)) as sock:
+            sock.sendall(f"GET /api/analyse/stream?{query} HTTP/1.1\r\nHost: x\r\n\r\n"
+                         .encode())
+            received = b""
+            while b"event: progress" not in received:
+                received += sock.recv(4096)
+            assert json.loads(answer(port, "/api/status"))["streamed_searches"] == 1
+        for _ in range(200):  # the search ends at its next chunk, well before its 30 s
+            if json.loads(answer(port, "/api/status"))["streamed_searches"] == 0:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail("the search went on after its client left")
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=30)
+        server.kill()

@@ -133,6 +133,10 @@ def _add_serve(commands) -> None:
     serve.add_argument("--host", default="127.0.0.1",
                        help="address to listen on (default 127.0.0.1: this machine only)")
     serve.add_argument("--port", type=_port, default=8000, help="port (default 8000)")
+    serve.add_argument("--max-sims", type=_positive, default=20_000, metavar="N",
+                       help="the most simulations one request may ask for (default 20000)")
+    serve.add_argument("--max-seconds", type=_seconds, default=30.0, metavar="SECONDS",
+                       help="the most search time one request may ask for (default 30)")
 
 
 def _port(text: str) -> int:

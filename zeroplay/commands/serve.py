@@ -16,6 +16,7 @@ def run(args: argparse.Namespace) -> int:
         import uvicorn
 
         from zeroplay.web.app import create_app
+        from zeroplay.web.engine import Limits
     except ImportError as error:
         raise UserError(f"zeroplay serve needs the web extra ({error.name} is missing): "
                         "pip install -e '.[web]'") from None
@@ -27,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
         from zeroplay.agents import make_agent
 
         make_agent(args.agent, get_game(args.game or "connect4"), simulations=1)
-    app = create_app(game=args.game, agent=args.agent, runs=runs)
+    limits = Limits(max_simulations=args.max_sims, max_seconds=args.max_seconds)
+    app = create_app(game=args.game, agent=args.agent, runs=runs, limits=limits)
     shown = f"[{args.host}]" if ":" in args.host else args.host
     print(f"zeroplay serve: open http://{shown}:{args.port}/ (Ctrl-C stops)", flush=True)
     if args.host not in LOCAL_HOSTS:

@@ -80,6 +80,9 @@ def create_app(game: str | None = None, agent: str | None = None,
     # The operator's --agent (any make_agent spelling) is offered as "default".
     defaults = {"game": game or GAME_MODULES[-1], "agent": "default" if agent else "network"}
 
+    searches = {"running": 0}  # streamed searches in the workers now (GET /api/status)
+    counter = threading.Lock()
+
     async def in_worker(function, *args) -> Any:
         return await asyncio.get_running_loop().run_in_executor(pool, function, *args)
 
@@ -151,6 +154,8 @@ def create_app(game: str | None = None, agent: str | None = None,
             loop.call_soon_threadsafe(queue.put_nowait, (kind, data))
 
         def work() -> None:
+            with counter:
+                searches["running"] += 1
             try:
                 record = engine.analyse(*args, stop=stop,
                                         emit=lambda snapshot: emit("progress", snapshot))
@@ -162,6 +167,8 @@ def create_app(game: str | None = None, agent: str | None = None,
             except Exception as error:  # reported to the page in one line, not a hang
                 emit("failure", {"error": f"analysis failed: {type(error).__name__}: {error}"})
             finally:
+                with counter:
+                    searches["running"] -= 1
                 emit("end", None)
 
         async def events():
@@ -189,6 +196,9 @@ def create_app(game: str | None = None, agent: str | None = None,
         moves = request.query_params.get("moves", "").strip()
         return JSONResponse(await in_worker(engine.review, game_, moves, limits))
 
+    async def status(request: Request) -> Response:
+        return JSONResponse({"streamed_searches": searches["running"], "workers": workers})
+
     async def runs_list(request: Request) -> Response:
         return JSONResponse({"runs": run_index.list()})
 
@@ -212,6 +222,7 @@ def create_app(game: str | None = None, agent: str | None = None,
         Route("/api/analyse/stream", analyse_stream),
         Route("/api/solve", solve),
         Route("/api/review", review),
+        Route("/api/status", status),
         Route("/api/runs", runs_list),
         Route("/api/runs/{name}/metrics", run_metrics),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),

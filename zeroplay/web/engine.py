@@ -240,6 +240,26 @@ def root_priors(game: Game, searcher) -> dict[str, float]:
             for child in range(start, start + count)}
 
 
+class _StoppingEvaluator:
+    """A Python evaluator that raises ``ClientGoneError`` at its next batch once ``stop``
+    is set, and otherwise answers exactly as the one it wraps: so a network's search stops
+    within one batch of its client leaving, whatever its size."""
+
+    compiled_kind = None
+
+    def __init__(self, inner, stop: threading.Event):
+        self.inner, self.stop = inner, stop
+        self.needs_planes = inner.needs_planes
+
+    def evaluate(self, game, planes, legal, states):
+        if self.stop.is_set():
+            raise ClientGoneError
+        return self.inner.evaluate(game, planes, legal, states)
+
+    def __getattr__(self, name: str):
+        return getattr(self.inner, name)
+
+
 SNAPSHOT_SECONDS = 0.15  # how often a search of fixed size is looked at while it runs
 
 
@@ -248,9 +268,11 @@ class _StreamingAgent(Agent):
 
     A search of fixed size runs exactly as ``zeroplay analyze`` runs it (in one piece: a
     search cut into chunks batches its leaves differently and ends elsewhere), while a
-    second thread reads the tree every ``SNAPSHOT_SECONDS``; it is bounded by the
-    simulation limit. A timed search runs in chunks (``Agent.analyze``'s progress), stops
-    when the client leaves, and at the time limit answers from the search so far."""
+    second thread reads the tree every ``SNAPSHOT_SECONDS``. A timed search runs in chunks
+    (``Agent.analyze``'s progress) and at the time limit answers from the search so far.
+    Either stops when the client leaves: a network's search at its next batch of leaves,
+    a rollout search (compiled, no Python between leaves) at its next chunk, or, of fixed
+    size, at its end (bounded by the simulation limit)."""
 
     def __init__(self, inner: Agent, emit: Callable[[dict], None] | None,
                  stop: threading.Event, deadline: float | None):
@@ -263,6 +285,8 @@ class _StreamingAgent(Agent):
         self.searcher = getattr(self.inner, "searcher", None)
         if self.searcher is None:  # no search to follow (raw network, random, perfect)
             return self.inner.analyze(state)
+        if self.searcher.evaluator.compiled_kind is None:  # rollouts run compiled: chunks
+            self.searcher.evaluator = _StoppingEvaluator(self.searcher.evaluator, self.stop)
         if self.deadline is None:
             done = threading.Event()
             watcher = threading.Thread(target=self._watch, args=(done,), daemon=True)
