@@ -322,3 +322,15 @@ def test_serve_stops_a_streamed_search_when_its_client_leaves():
         server.send_signal(signal.SIGINT)
         server.wait(timeout=30)
         server.kill()
+
+
+def test_web_review_spends_its_budget_on_the_late_positions_first():
+    # The solver cannot finish Connect Four's opening positions in 0.3 s: a budget of 2 s
+    # spent from the first move would reach none of the late, solvable ones.
+    limits = Limits(solver_seconds=0.3, review_seconds=2.0)
+    moves = "43667555344554334234"
+    with TestClient(create_app(limits=limits)) as review_client:
+        plies = review_client.get("/api/review", params={"game": "connect4",
+                                                         "moves": moves}).json()["plies"]
+    assert [p["ply"] for p in plies] == list(range(len(moves)))
+    assert plies[-1]["mistake"] is not None and plies[0]["mistake"] is None

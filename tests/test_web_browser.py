@@ -180,11 +180,19 @@ def test_browser_solver_scores_and_a_mistake_marked(server, page):
     scores = {row.get_attribute("data-move"): row.locator("td.score").inner_text()
               for row in page.locator("#moves-table tbody tr").all()}
     assert scores["1"] == "1" and set(scores.values()) <= {"1", "0", "-1"}
+    # The graph: every earlier position of the line evaluated on request.
+    page.click("#evaluate-game")
+    page.wait_for_function("document.getElementById('status').textContent === 'game evaluated'",
+                           timeout=WAIT_MS)
+    assert sorted(page.evaluate("Object.keys(window.zeroplayEvals())")) == ["", "5", "52"]
     # Connect Four late enough for the solver: Pons' scores on the board, as on his page.
     moves = "43667555344554334234"
-    page.goto(f"{server}/?game=connect4&moves={moves}&side=both&agent=network&sims=400")
+    page.goto(f"{server}/?game=connect4&moves={moves}&side=both&agent=network&sims=200")
     analysed(page, moves)
     page.wait_for_selector("#board text[data-score-move]")
+    page.click("#evaluate-game")
+    page.wait_for_function("document.getElementById('status').textContent === 'game evaluated'",
+                           timeout=WAIT_MS)
     screenshot(page, "web_analysis.png")
     assert page.locator("#board text[data-score-move]").count() == len(
         page.evaluate("window.zeroplayPosition().legal"))

@@ -452,11 +452,13 @@ def review(game: Game, moves: str, limits: Limits) -> dict:
     """Each played move checked by the solver: a mistake when another legal move keeps a
     better outcome (win > draw > loss; a slower win is not a mistake, as in ``zeroplay
     eval``). Positions the solver cannot finish in time, or beyond the review's time
-    budget, are ``unknown``."""
+    budget, have ``mistake: None``."""
     _, actions = play_moves(game, moves)
     deadline = time.monotonic() + limits.review_seconds
     plies = []
-    for ply, action in enumerate(actions):
+    # Last move first: late positions solve fastest, so the budget is not spent on an
+    # opening the solver cannot finish before it reaches them.
+    for ply, action in reversed(list(enumerate(actions))):
         before = game.format_sequence(actions[:ply])
         left = deadline - time.monotonic()
         scores = None
@@ -469,7 +471,7 @@ def review(game: Game, moves: str, limits: Limits) -> dict:
             entry.update(score=scores[action], best_score=max(legal),
                          mistake=played < best, outcome_before=best, outcome_after=played)
         plies.append(entry)
-    return {"game": game.name, "moves": moves, "plies": plies}
+    return {"game": game.name, "moves": moves, "plies": plies[::-1]}
 
 
 # ---- run folders ----------------------------------------------------------------------------

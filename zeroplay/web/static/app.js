@@ -91,6 +91,7 @@ function wire() {
   $("new").onclick = () => { state.moves = ""; state.redo = []; refresh(); };
   $("undo").onclick = undo;
   $("redo").onclick = redo;
+  $("evaluate-game").onclick = evaluateGame;
   $("tab-play").onclick = () => showPlay();
   $("tab-runs").onclick = () => showRuns();
 }
@@ -280,7 +281,7 @@ function analyse(mine, engineTurn) {
     $("agent-name").textContent = record.agent ? `(${record.agent})` : "";
     if (record.value !== undefined && record.value !== null) {
       const forFirst = record.to_move === 1 ? record.value : -record.value;
-      state.evals[state.moves.length] = forFirst;
+      state.evals[state.moves] = forFirst;
       drawEvalGraph();
     }
     setStatus("ready");
@@ -420,8 +421,9 @@ function drawEvalGraph() {
   const review = (state.review && state.review.plies) || [];
   for (let ply = 0; ply <= state.moves.length; ply++) {
     plies.push(ply);
-    values.push(state.evals[ply] === undefined ? null : state.evals[ply]);
-    mistakes.push(review[ply - 1] && review[ply - 1].mistake ? (state.evals[ply] ?? 0) : null);
+    const value = state.evals[state.moves.slice(0, ply)]; // keyed by line: undo-safe
+    values.push(value === undefined ? null : value);
+    mistakes.push(review[ply - 1] && review[ply - 1].mistake ? (value ?? 0) : null);
   }
   const data = [plies, values, mistakes];
   const width = Math.min(540, $("evalgraph").parentElement.clientWidth || 540);
@@ -437,6 +439,33 @@ function drawEvalGraph() {
   } else {
     evalChart.setData(data);
   }
+}
+
+// Every earlier position of the line, analysed one after another at the chosen strength,
+// for the graph (a position loaded from a URL has only its own evaluation).
+async function evaluateGame() {
+  const mine = generation, moves = state.moves;
+  const button = $("evaluate-game");
+  button.disabled = true;
+  try {
+    for (let ply = 0; ply <= moves.length; ply++) {
+      const line = moves.slice(0, ply);
+      if (state.evals[line] !== undefined) continue;
+      const record = await api("/api/analyse", {
+        method: "POST", headers: { "content-type": "application/json" },
+        body: JSON.stringify({ game: state.game, moves: line, agent: state.agent, ...strength() }),
+      });
+      if (record.value !== undefined && record.value !== null) {
+        state.evals[line] = record.to_move === 1 ? record.value : -record.value;
+      } else if (record.terminal) {
+        state.evals[line] = record.winner === 0 ? 0 : record.winner === 1 ? 1 : -1;
+      }
+      if (mine !== generation) return;
+      drawEvalGraph();
+      setStatus(`evaluated ${ply + 1} of ${moves.length + 1} positions`);
+    }
+    setStatus("game evaluated");
+  } catch (error) { say(error.message); } finally { button.disabled = false; }
 }
 
 // ---- runs --------------------------------------------------------------------------------
@@ -535,6 +564,8 @@ function drawRunPlots(records) {
   });
 }
 
-window.zeroplayPosition = () => state.position; // for the browser tests
+// For the browser tests.
+window.zeroplayPosition = () => state.position;
+window.zeroplayEvals = () => state.evals;
 
 start().catch((error) => { say(error.message); setStatus("error"); });
