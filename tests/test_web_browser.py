@@ -213,13 +213,14 @@ def test_browser_opens_a_run_sees_its_plots_update_and_plays_a_checkpoint(server
     page.goto(f"{server}/")
     page.click("#tab-runs")
     page.click("#runs li[data-run='ttt-small']")
-    page.wait_for_selector(".run-plot[data-points='3'] canvas")
+    page.wait_for_selector(".run-plot[data-points='3'] canvas", timeout=WAIT_MS)
     titles = [t.get_attribute("data-plot") for t in page.locator(".run-plot").all()]
     assert titles == ["Losses", "Strength by generation", "Mistakes by stage (raw network)"]
     with open(runs / "ttt-small" / "metrics.jsonl", "a") as metrics:  # the run trains on
         metrics.write(metrics_line(4))
-    page.wait_for_selector(".run-plot[data-points='4']", timeout=20_000)
+    page.wait_for_selector(".run-plot[data-points='4']", timeout=WAIT_MS)
     page.click("a.checkpoint >> text=best.pt")
-    page.wait_for_function("document.getElementById('agent').value === 'run:ttt-small/best.pt'")
+    page.wait_for_function("document.getElementById('agent').value === 'run:ttt-small/best.pt'",
+                           timeout=WAIT_MS)
     analysed(page, "")
     assert "best.pt" in page.locator("#agent-name").inner_text()

@@ -93,7 +93,7 @@ function wire() {
   $("redo").onclick = redo;
   $("evaluate-game").onclick = evaluateGame;
   $("tab-play").onclick = () => showPlay();
-  $("tab-runs").onclick = () => showRuns();
+  $("tab-runs").onclick = () => showRuns().catch((error) => say(error.message));
 }
 
 function humanMoves(player) { return state.side === "both" || state.side === String(player); }
@@ -509,7 +509,8 @@ async function openRun(name) {
   $("run-plots").innerHTML = "";
   state.runPlots = [];
   await pollRun();
-  state.runTimer = setInterval(pollRun, 3000); // live: new iterations appear as the run trains
+  // Live: new iterations appear as the run trains.
+  state.runTimer = setInterval(() => pollRun().catch((error) => say(error.message)), 3000);
 }
 
 async function pollRun() {
