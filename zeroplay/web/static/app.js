@@ -415,6 +415,7 @@ function drawMoveList() {
   });
 }
 
+const WHOLE_STEPS = [1, 2, 5, 10, 20, 50, 100, 200, 500]; // plies and iterations: whole ticks
 let evalChart = null;
 function drawEvalGraph() {
   const plies = [], values = [], mistakes = [];
@@ -431,7 +432,7 @@ function drawEvalGraph() {
     evalChart = new uPlot({
       width, height: 180,
       scales: { x: { time: false }, y: { range: [-1, 1] } },
-      axes: [{ label: "ply" }, { label: "value for player 1" }],
+      axes: [{ label: "ply", incrs: WHOLE_STEPS }, { label: "value for player 1" }],
       series: [{ label: "ply" },
         { label: "evaluation", stroke: "#2b5fb8", width: 2, spanGaps: true },
         { label: "mistake", stroke: "#b00", width: 0, points: { size: 9, fill: "#b00" } }],
@@ -551,7 +552,7 @@ function drawRunPlots(records) {
       const uplot = new uPlot({
         title: plot.title, width: 620, height: 220,
         scales: { x: { time: false } },
-        axes: [{ label: "iteration (generation)" }, {}],
+        axes: [{ label: "iteration (generation)", incrs: WHOLE_STEPS }, {}],
         series: [{ label: "iteration" }, ...keys.map((key, i) => ({
           label: key, stroke: COLOURS[i % COLOURS.length], width: 2, spanGaps: true,
           points: { show: true } }))],
