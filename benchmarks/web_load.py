@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import random
 import socket
 import statistics
@@ -27,6 +25,8 @@ import time
 import urllib.error
 import urllib.request
 from pathlib import Path
+
+from zeroplay.records import make_record, write_record
 
 
 def free_port() -> int:
@@ -114,10 +114,7 @@ def main() -> None:
     def percentile(q: float) -> float:
         return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
-    result = {
-        "command": "PYTHONPATH=. python benchmarks/web_load.py " + " ".join(sys.argv[1:]),
-        "clients": args.clients, "requests_per_client": args.requests, "game": args.game,
-        "agent": args.agent, "simulations": args.sims,
+    figures = {
         "moves_answered": len(latencies), "errors": len(errors), "error_samples": errors[:5],
         "games_restarted": len(restarts),
         "latency_p50_s": round(percentile(0.5), 3), "latency_p95_s": round(percentile(0.95), 3),
@@ -125,13 +122,13 @@ def main() -> None:
         "latency_max_s": round(ordered[-1], 3),
         "wall_s": round(wall, 2), "answers_per_s": round(len(latencies) / wall, 2),
         "warm_up_s": round(warm_seconds, 2),
-        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or
-                    platform.machine(), "python": platform.python_version()},
-        "date": time.strftime("%Y-%m-%d", time.gmtime()),
     }
+    sample = {"clients": args.clients, "requests_per_client": args.requests, "game": args.game,
+              "agent": args.agent, "simulations": args.sims}
+    result = make_record("web-load", figures, sample)
     print(json.dumps(result, indent=2))
     if args.out:
-        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+        write_record(Path(args.out), result)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ README = ROOT / "README.md"
 MAX_LINES = 250
 # Written by another part of the docs work (issue 34, item 3: experiments as data); the
 # links to it resolve once that part is merged. Remove this when it is.
-PENDING = {ROOT / "docs" / "RESULTS.md"}
 
 SKIPPED = [  # (pattern, why the test does not run it)
     (r"\bpip install\b", "an install: it downloads packages"),
@@ -186,7 +185,7 @@ def test_every_relative_link_points_at_a_file():
             if re.match(r"[a-z]+:", target) or target.startswith("#"):
                 continue  # a web address or a place in the same file
             resolved = (path.parent / target.split("#", 1)[0]).resolve()
-            if not resolved.exists() and resolved not in PENDING:
+            if not resolved.exists():
                 broken.append(f"{path.relative_to(ROOT)}: {target}")
     assert broken == []
 

@@ -20,9 +20,9 @@ pytest.importorskip("starlette", reason="the web extra: pip install -e '.[web]'"
 
 from starlette.testclient import TestClient
 
-from games import get_game
 from zeroplay.agents import make_agent
 from zeroplay.commands.analyze import analyze_line
+from zeroplay.games import get_game
 from zeroplay.web.app import MAX_BODY_BYTES, create_app
 from zeroplay.web.engine import Limits
 
@@ -202,7 +202,7 @@ def test_web_solver_scores_and_mistakes_follow_the_eval_criterion(client):
     c4 = client.get("/api/solve", params={"game": "connect4", "moves": moves}).json()
     assert {m: (s > 0) - (s < 0) for m, s in c4["scores"].items()} == {
         "1": 1, "2": -1, "3": -1, "5": -1, "6": -1, "7": -1}
-    from games.connect4_solver import Connect4Solver
+    from zeroplay.games.connect4_solver import Connect4Solver
 
     exact, finished = Connect4Solver().solve(get_game("connect4").play_sequence(moves)[0],
                                              seconds=5)

@@ -254,6 +254,20 @@ def play_first_move(records: Records) -> str:
                      "move to answer (s)", "'compiling' notice"), rows)
 
 
+def web_load(records: Records) -> str:
+    """``zeroplay serve`` with many clients analysing at once."""
+    rows = []
+    for record in records["web-load"]:
+        figures, sample = record["figures"], record["sample"]
+        asked = sample["clients"] * sample["requests_per_client"]
+        rows.append((record["label"], sample["clients"], sample["simulations"],
+                     f"{figures['moves_answered']} of {asked}", figures["errors"],
+                     f"{figures['latency_p50_s']:.2f}", f"{figures['latency_p95_s']:.2f}",
+                     f"{figures['answers_per_s']:.1f}", provenance(record)))
+    return markdown(("server", "clients", "simulations", "moves answered", "errors",
+                     "p50 (s)", "p95 (s)", "answers a second", "commit, date"), rows)
+
+
 def actors_throughput(records: Records) -> str:
     """The same run in-process, with local actor processes and with Ray actors."""
     rows = []
@@ -432,6 +446,7 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "shipped-strength": shipped_strength,
     "shipped-summary": shipped_summary,
     "play-first-move": play_first_move,
+    "web-load": web_load,
     "network-strength": network_strength,
     "gumbel-vs-puct": gumbel_vs_puct,
     "bench": bench,

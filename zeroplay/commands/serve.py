@@ -24,8 +24,8 @@ def run(args: argparse.Namespace) -> int:
     if runs is not None and not runs.is_dir():
         raise UserError(f"--runs {runs}: no such folder")
     if args.agent is not None:  # a bad --agent is the operator's mistake: say so now
-        from games import get_game
         from zeroplay.agents import make_agent
+        from zeroplay.games import get_game
 
         make_agent(args.agent, get_game(args.game or "connect4"), simulations=1)
     limits = Limits(max_simulations=args.max_sims, max_seconds=args.max_seconds)

@@ -24,7 +24,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from games.registry import GAME_MODULES
+from zeroplay.games.registry import GAME_MODULES
 from zeroplay.web import engine
 from zeroplay.web.engine import Limits, RequestError, Runs
 
