@@ -37,12 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.evaluation import PONS_SETS
+from zeroplay.evaluation import LABEL_HEADER, PONS_SETS
 from zeroplay.games import CONNECT4
-from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
+from zeroplay.games.connect4_solver import Connect4Solver, label_row
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "certify"
-HEADER = "moves\tscore\tscores\tbest_outcome\n"
+HEADER = "\t".join(LABEL_HEADER) + "\n"
 CELLS = 42
 
 
@@ -90,17 +90,6 @@ def read_pons(folder: Path) -> tuple[set[str], dict[str, np.ndarray]]:
                 lengths[len(moves)] += 1
         histograms[name] = lengths / lengths.sum()
     return seen, histograms
-
-
-def label_row(moves: str, scores: np.ndarray) -> tuple[str, int, bool]:
-    """The TSV row, the position's exact score, and whether a mistake is possible."""
-    legal = scores != FULL_COLUMN
-    best = int(scores[legal].max())
-    sign = np.sign(scores.astype(np.int64))
-    keeps = legal & (sign == np.sign(best))
-    text = ",".join(str(int(s)) if ok else "x" for s, ok in zip(scores, legal, strict=True))
-    best_outcome = "".join(str(a + 1) for a in np.flatnonzero(keeps))
-    return f"{moves}\t{best}\t{text}\t{best_outcome}", best, bool((legal & ~keeps).any())
 
 
 def wins_at_once(state: np.ndarray) -> bool:

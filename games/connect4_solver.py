@@ -479,3 +479,16 @@ def _unpack(state: np.ndarray) -> tuple[int, int, int]:
     if state[STATUS] != ONGOING:
         raise ValueError("the game is over: there is nothing to solve")
     return int(state[STONES]), int(state[OCCUPIED]), int(state[PLY])
+
+
+def label_row(moves: str, scores: np.ndarray) -> tuple[str, int, bool]:
+    """A position's row in the label files' TSV (``moves score scores best_outcome``, as
+    Pons' labels have it) from its ``move_scores``; its score; whether a mistake is possible
+    (some legal move loses the best outcome)."""
+    legal = scores != FULL_COLUMN
+    best = int(scores[legal].max())
+    sign = np.sign(scores.astype(np.int64))
+    keeps = legal & (sign == np.sign(best))
+    text = ",".join(str(int(s)) if ok else "x" for s, ok in zip(scores, legal, strict=True))
+    best_outcome = "".join(str(a + 1) for a in np.flatnonzero(keeps))
+    return f"{moves}\t{best}\t{text}\t{best_outcome}", best, bool((legal & ~keeps).any())

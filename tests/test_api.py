@@ -40,3 +40,9 @@ def test_open_run_reads_a_run_folder(tmp_path):
     assert (folder / "config.toml").read_text() == to_toml(TINY)
     agent = zeroplay.load_agent(str(run.best), "tictactoe", simulations=0)
     assert zeroplay.analyse(agent, "15")["best"] in list("2346789")
+
+
+def test_both_spellings_of_analyse_are_the_api():
+    # The command is `zeroplay analyze`; a user who types zeroplay.analyze gets the same.
+    assert zeroplay.analyze is zeroplay.analyse
+    assert "analyze" in zeroplay.__all__ and "analyse" in zeroplay.__all__

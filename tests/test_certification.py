@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from benchmark_script import load_benchmark
+from pons_sets import PONS
 
 from zeroplay.evaluation import (
     CERTIFY_FOLDER,
@@ -26,7 +27,6 @@ from zeroplay.evaluation import (
 from zeroplay.games import CONNECT4
 
 ROOT = Path(__file__).resolve().parents[1]
-PONS = ROOT.parent / "shared" / "benchmarks" / "connect4-pons"
 needs_pons = pytest.mark.skipif(not (PONS / "labels").is_dir(),
                                 reason=f"Pons' labels not found at {PONS}")
 maker = load_benchmark("make_certification_positions")

@@ -5,17 +5,15 @@ from __future__ import annotations
 import itertools
 import random
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import reference_rules as rules
+from pons_sets import PONS
 
 from zeroplay.games import CONNECT4
 from zeroplay.games.base import DRAW, STATUS
 from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
-
-PONS = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "connect4-pons"
 
 
 def labels(name: str, count: int) -> list[tuple[str, int, list[int]]]:

@@ -7,11 +7,9 @@ import json
 import subprocess
 import sys
 from itertools import islice
-from pathlib import Path
 
 import pytest
-
-PONS = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "connect4-pons"
+from pons_sets import PONS
 
 
 def label_rows(name: str, count: int) -> list[tuple[str, list[str]]]:

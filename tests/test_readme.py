@@ -24,9 +24,6 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 MAX_LINES = 250
-# Written by another part of the docs work (issue 34, item 3: experiments as data); the
-# links to it resolve once that part is merged. Remove this when it is.
-
 SKIPPED = [  # (pattern, why the test does not run it)
     (r"\bpip install\b", "an install: it downloads packages"),
     (r"^python3 -m venv\b", "an install: it makes an environment and downloads packages"),

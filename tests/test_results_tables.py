@@ -229,6 +229,10 @@ def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPa
     assert command_line([str(script), "--opponents", ""]) == \
         "python benchmarks/gating_noise.py --opponents ''"
     monkeypatch.setattr(sys, "argv", [str(script), "--games", "30"])
+    from zeroplay.records import THREAD_VARIABLES
+
+    for name in THREAD_VARIABLES:  # other tests run the CLI in-process, which sets some
+        monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     record = make_record("gating-noise", figures={}, sample={})
     assert record["command"] == "python benchmarks/gating_noise.py --games 30"

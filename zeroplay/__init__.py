@@ -1,8 +1,8 @@
 """zeroplay: an AlphaZero-style self-play engine for small board games.
 
-The Python interface (``zeroplay.api``): ``load_game``, ``load_agent``, ``analyse``,
-``play_match``, ``open_run``. They load on first use, so that ``import zeroplay`` (and the
-command line's ``--help``) stays quick.
+The Python interface (``zeroplay.api``): ``load_game``, ``load_agent``, ``analyse`` (or
+``analyze``), ``play_match``, ``open_run``. They load on first use, so that ``import
+zeroplay`` (and the command line's ``--help``) stays quick.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ if (not (Path(__file__).parent / "games").is_dir()
 
 __version__ = "0.1.0"
 
-API = ("load_game", "load_agent", "analyse", "play_match", "open_run", "RunRecord")
+API = ("load_game", "load_agent", "analyse", "analyze", "play_match", "open_run", "RunRecord")
 
 
 def __getattr__(name: str) -> Any:

@@ -47,6 +47,9 @@ def analyse(agent: Agent, moves: str = "") -> dict:
     return analyze_line(agent.game, agent, moves)
 
 
+analyze = analyse  # the command's spelling works in Python too
+
+
 def play_match(agent_a: Agent, agent_b: Agent, games: int = 100, *,
                opening_moves: int | None = None, seed: int = 0) -> MatchResult:
     """A match of ``games`` games, colours alternating (``zeroplay arena``)."""
