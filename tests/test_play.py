@@ -122,3 +122,19 @@ def test_help_lists_every_board_command(monkeypatch, capsys):
     _, out, _ = play(monkeypatch, capsys, "help\n")
     for command in ("undo", "redo", "moves", "hint", "save FILE", "load FILE", "help", "quit"):
         assert re.search(rf"^  {command}\s", out, re.MULTILINE), command
+
+
+def test_play_waits_for_its_background_compile_before_it_ends():
+    # A process that exits while numba compiles in a thread aborts ("terminate called
+    # without an active exception", exit -6: seen once in CI at f9174e2 when the input ended
+    # during the first compile), so play waits for the warm-up thread first.
+    import threading
+    import time
+
+    from zeroplay.commands.play import finish_warm_up
+
+    warming = threading.Thread(target=time.sleep, args=(0.3,), daemon=True)
+    warming.start()
+    finish_warm_up(warming, 0)
+    assert not warming.is_alive()
+    finish_warm_up(None, 0)  # an engine that does not search has nothing to wait for

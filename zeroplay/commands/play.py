@@ -74,6 +74,32 @@ def run(args: argparse.Namespace) -> int:
     agent = agent_from_args(args.agent, game, args, args.seed, device=device)
     start = _start_actions(game, args.position)
     warming = start_warm_up(agent)
+    code = play_games(args, game, agent, start, warming)
+    finish_warm_up(warming, code)
+    return code
+
+
+def finish_warm_up(warming: threading.Thread | None, code: int) -> None:
+    """Wait for the background compile before the process ends: numba cannot stop one, and
+    a process that exits while one runs in a thread aborts ("terminate called without an
+    active exception"). Its result is cached, so the next start is quick. A second Ctrl-C
+    leaves at once."""
+    if warming is None or not warming.is_alive():
+        return
+    if sys.stderr.isatty():
+        print("one moment: the engine's search is being cached for the next start",
+              file=sys.stderr, flush=True)
+    try:
+        warming.join()
+    except KeyboardInterrupt:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code or 130)
+
+
+def play_games(args: argparse.Namespace, game: Game, agent: Agent, start: list[int],
+               warming: threading.Thread | None) -> int:
+    """Games at the terminal until the player stops; the exit status."""
     human = 1 if args.human_first else 2
     interactive = sys.stdin.isatty()
     color = _use_color(args)
