@@ -27,8 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from zeroplay.errors import UserError
-from zeroplay.records import make_record, write_record
+from zeroplay.evaluate.records import make_record, write_record
+from zeroplay.util.errors import UserError
 
 MODES = {"inprocess": [], "workers": ["--workers", "{n}"], "ray": ["--ray", "--workers", "{n}"]}
 

@@ -28,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from zeroplay.records import THREAD_VARIABLES, make_record, write_record
+from zeroplay.evaluate.records import THREAD_VARIABLES, make_record, write_record
 
 CASES = ("eval", "train", "train-workers1")
 

@@ -49,10 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.errors import UserError
+from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.games import CONNECT4
 from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
-from zeroplay.records import make_record, write_record
+from zeroplay.util.errors import UserError
 
 DEFAULT_PONS = Path(__file__).resolve().parents[1].parent / "shared/benchmarks/connect4-pons"
 SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")

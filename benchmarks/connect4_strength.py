@@ -16,7 +16,7 @@ share where the agent's move is not among the moves that keep the best game-theo
 outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
 ``../shared/benchmarks/connect4-pons``; nothing is copied into the project.
 
-Named ranges (``zeroplay.evaluation.POSITION_RANGES``, which ``zeroplay eval --range``
+Named ranges (``zeroplay.evaluate.mistakes.POSITION_RANGES``, which ``zeroplay eval --range``
 shares): ``--range tune`` is the default selection (the first 200 mistake-possible
 positions of each set: what recipes were chosen by), ``--range certify`` the shipped
 certification set (fresh positions in the six categories, ``zeroplay/data/certify``; no
@@ -38,11 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.agents import SearchAgent, make_agent
-from zeroplay.arena import play_match
-from zeroplay.config import SearchConfig
-from zeroplay.errors import UserError
-from zeroplay.evaluation import (
+from zeroplay.evaluate.mistakes import (
     PONS_SETS,
     POSITION_RANGES,
     PositionSet,
@@ -50,9 +46,13 @@ from zeroplay.evaluation import (
     read_positions,
     select_range,
 )
+from zeroplay.evaluate.records import experiment_of, make_record, write_record
 from zeroplay.games import CONNECT4
-from zeroplay.records import experiment_of, make_record, write_record
-from zeroplay.runconfig import ConfigError, typed_settings
+from zeroplay.learn.config import ConfigError, typed_settings
+from zeroplay.play.agents import SearchAgent, make_agent
+from zeroplay.play.arena import play_match
+from zeroplay.search.config import SearchConfig
+from zeroplay.util.errors import UserError
 
 SETS = PONS_SETS
 

@@ -5,7 +5,7 @@ Connect Four defaults (30 games, 80 simulations, threshold 0.55).
     python benchmarks/gating_noise.py [--matches 20] [--games 30] [--simulations 80]
         [--threshold 0.55] [--record docs/results/gating_noise.json]
 
-Each match is a gating match as ``zeroplay selfplay`` plays it (``zeroplay.run``'s agents,
+Each match is a gating match as ``zeroplay selfplay`` plays it (``zeroplay.learn.run``'s agents,
 colours alternating, 2-move random openings), with its own seed. Run from the repository
 root with ``PYTHONPATH=.``. ``--record PATH`` appends the scores as a record
 (docs/results/README.md); the figures are in docs/RESULTS.md, "Gating noise".
@@ -17,13 +17,13 @@ import argparse
 
 import numpy as np
 
-from zeroplay.arena import play_match
-from zeroplay.checkpoint import load_checkpoint
 from zeroplay.checkpoints import shipped_checkpoint
-from zeroplay.errors import UserError
+from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.games import CONNECT4
-from zeroplay.records import make_record, write_record
-from zeroplay.run import gating_agent
+from zeroplay.learn.run import gating_agent
+from zeroplay.net.checkpoint import load_checkpoint
+from zeroplay.play.arena import play_match
+from zeroplay.util.errors import UserError
 
 
 def promotion_rate(candidate_sims: int, best_sims: int, matches: int, games: int,

@@ -6,7 +6,7 @@
 
 Each pairing ``G:P`` plays Gumbel at G simulations a move (agent A) against PUCT at P
 (agent B): ``--games`` games, colours alternating, each colour-swapped pair from its own
-random opening (``zeroplay.arena.play_match``). Scores are Gumbel's (W-D-L). Openings are
+random opening (``zeroplay.play.arena.play_match``). Scores are Gumbel's (W-D-L). Openings are
 2 moves, or the fewest above that with one for every pair (3 for 200 games: Connect Four has
 only 49 of 2 moves, and both agents are deterministic, so repeated openings repeat games).
 Run from the repository root with it first on the path (``PYTHONPATH=.``) when another copy
@@ -36,11 +36,11 @@ import argparse
 import json
 import time
 
-from zeroplay.agents import make_agent
-from zeroplay.arena import MatchResult, describe_repeats, opening_moves_for, play_match
-from zeroplay.errors import UserError
+from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.games import CONNECT4
-from zeroplay.records import make_record, write_record
+from zeroplay.play.agents import make_agent
+from zeroplay.play.arena import MatchResult, describe_repeats, opening_moves_for, play_match
+from zeroplay.util.errors import UserError
 
 
 def match(checkpoint: str, gumbel_sims: int, puct_sims: int, games: int,

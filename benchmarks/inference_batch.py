@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from zeroplay.checkpoint import load_checkpoint
 from zeroplay.checkpoints import shipped_checkpoint
 from zeroplay.games import CONNECT4
-from zeroplay.network import NetworkEvaluator
+from zeroplay.net.checkpoint import load_checkpoint
+from zeroplay.net.network import NetworkEvaluator
 
 
 def main() -> None:

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.agents import make_agent
-from zeroplay.evaluation import STAGE_LAST_PLY, stage_index
+from zeroplay.evaluate.mistakes import STAGE_LAST_PLY, stage_index
 from zeroplay.games import CONNECT4
 from zeroplay.games.connect4_solver import Connect4Solver
+from zeroplay.play.agents import make_agent
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "connect4_positions.tsv"
 # Openings are drawn from 10 moves played on: earlier ones take the solver tens of seconds

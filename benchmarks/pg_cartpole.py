@@ -21,9 +21,9 @@ from dataclasses import replace
 
 import torch
 
-from zeroplay.errors import UserError
+from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.pg.cartpole import CartPoleConfig, train_cartpole
-from zeroplay.records import make_record, write_record
+from zeroplay.util.errors import UserError
 
 
 def cartpole_record(results: dict[str, list], episodes: int, learning_rate: float,

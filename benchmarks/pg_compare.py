@@ -61,10 +61,10 @@ def train(method: str, game: str, minutes: float, folder: Path,
 
 
 def measure(game_name: str, checkpoint: Path, args: argparse.Namespace) -> dict:
-    from zeroplay.agents import RandomAgent, make_agent
-    from zeroplay.arena import play_match
-    from zeroplay.evaluation import evaluate_agent, load_positions
+    from zeroplay.evaluate.mistakes import evaluate_agent, load_positions
     from zeroplay.games import get_game
+    from zeroplay.play.agents import RandomAgent, make_agent
+    from zeroplay.play.arena import play_match
 
     game = get_game(game_name)
     raw = make_agent(str(checkpoint), game, seed=0, simulations=0)
@@ -112,7 +112,7 @@ def mistake_shares(results: dict) -> list[tuple[str, float]]:
 
 def plot(results: dict, title: str, path: Path) -> Path:
     """A bar a row: the raw policy's mistake share (``zeroplay report``'s matplotlib)."""
-    from zeroplay.report import finish_figure, pyplot
+    from zeroplay.evaluate.report import finish_figure, pyplot
 
     rows = mistake_shares(results)
     fig, ax = pyplot().subplots(figsize=(7, 0.45 * len(rows) + 1.2))

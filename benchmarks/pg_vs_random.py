@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from zeroplay.agents import RandomAgent, make_agent
-from zeroplay.arena import play_match
 from zeroplay.games import get_game
+from zeroplay.play.agents import RandomAgent, make_agent
+from zeroplay.play.arena import play_match
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,7 +28,7 @@ import threading
 import time
 from pathlib import Path
 
-from zeroplay.records import make_record, write_record
+from zeroplay.evaluate.records import make_record, write_record
 
 NOTICE = "compiling the search engine"
 

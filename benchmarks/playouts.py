@@ -14,7 +14,7 @@ import json
 import time
 
 from zeroplay.games import GAMES
-from zeroplay.rollout import playout_many
+from zeroplay.search.rollout import playout_many
 
 
 def measure(game, num_games: int, repeats: int) -> dict:

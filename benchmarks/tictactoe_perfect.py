@@ -3,7 +3,7 @@
     python benchmarks/tictactoe_perfect.py CHECKPOINT [--games 200] [--sims N]
 
 1. The raw policy (no search) on every reachable non-terminal position: the share where its
-   most probable move is optimal (exact minimax; ``zeroplay.evaluation``, as ``zeroplay
+   most probable move is optimal (exact minimax; ``zeroplay.evaluate.mistakes``, as ``zeroplay
    eval``). In tic-tac-toe a move is optimal iff it keeps the outcome (values are -1, 0, 1).
 2. An arena of the checkpoint (with search) against ``perfect``, both colours.
 """
@@ -13,10 +13,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from zeroplay.agents import make_agent, network_agent
-from zeroplay.arena import play_match
-from zeroplay.evaluation import evaluate_agent, solved_positions
+from zeroplay.evaluate.mistakes import evaluate_agent, solved_positions
 from zeroplay.games import TICTACTOE as GAME
+from zeroplay.play.agents import make_agent, network_agent
+from zeroplay.play.arena import play_match
 
 
 def policy_accuracy(checkpoint: str) -> tuple[int, int]:

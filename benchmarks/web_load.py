@@ -26,7 +26,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-from zeroplay.records import make_record, write_record
+from zeroplay.evaluate.records import make_record, write_record
 
 
 def free_port() -> int:

@@ -7,7 +7,8 @@ the game:
 * ``STONES``: bitboard of the side to move's stones
 * ``OCCUPIED``: bitboard of every stone on the board
 * ``PLY``: moves played so far (player 1 moves when it is even)
-* ``STATUS``: ``ONGOING``, ``LAST_MOVER_WON`` or ``DRAW``
+* ``STATUS``: ``ONGOING``, ``LAST_MOVER_WON``, ``TO_MOVE_WON`` or ``DRAW`` (a game that ends
+  on a pass or by counting, like Othello, can be won by the side that would move next)
 
 The hot rule functions live in compiled form in each game's module (``Rules``) and are
 reached from compiled code through ``zeroplay.games.dispatch`` (integer dispatch keeps numba's cache
@@ -23,10 +24,21 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 STATE_SIZE = 4
 STONES, OCCUPIED, PLY, STATUS = 0, 1, 2, 3
-ONGOING, LAST_MOVER_WON, DRAW = 0, 1, 2
+ONGOING, LAST_MOVER_WON, DRAW, TO_MOVE_WON = 0, 1, 2, 3
+
+
+@njit(cache=True, inline="always")
+def last_mover_result(status: int) -> int:
+    """A finished game's result for the player who made the last move: 1, 0 or -1."""
+    if status == LAST_MOVER_WON:
+        return 1
+    if status == TO_MOVE_WON:
+        return -1
+    return 0
 
 
 class IllegalMoveError(ValueError):
@@ -85,7 +97,7 @@ class Game:
     symmetries: tuple[Symmetry, ...] = field(repr=False)
     rules: Rules = field(repr=False)
     # The run configuration a ``zeroplay selfplay`` starts from, as TOML-shaped data
-    # (sections and keys of ``zeroplay.runconfig.RunConfig``; the rest keep its defaults).
+    # (sections and keys of ``zeroplay.learn.config.RunConfig``; the rest keep its defaults).
     run_defaults: Mapping[str, Any] = field(repr=False, default_factory=dict)
     agent_defaults: AgentDefaults = field(repr=False, default_factory=AgentDefaults)
 
@@ -106,11 +118,12 @@ class Game:
             return None
         if state[STATUS] == DRAW:
             return 0
-        return 1 if state[PLY] % 2 == 1 else 2
+        last_mover = 1 if state[PLY] % 2 == 1 else 2
+        return last_mover if state[STATUS] == LAST_MOVER_WON else 3 - last_mover
 
     def terminal_value(self, state: np.ndarray) -> float:
-        """Result of a finished game from the view of the side to move (-1, 0)."""
-        return -1.0 if state[STATUS] == LAST_MOVER_WON else 0.0
+        """Result of a finished game from the view of the side to move (-1, 0 or 1)."""
+        return float(-last_mover_result(int(state[STATUS])))
 
     def legal_mask(self, state: np.ndarray) -> np.ndarray:
         mask = np.zeros(self.num_actions, dtype=np.bool_)

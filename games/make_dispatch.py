@@ -14,8 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from zeroplay.errors import UserError
 from zeroplay.games.registry import GAME_MODULES
+from zeroplay.util.errors import UserError
 
 TARGET = Path(__file__).with_name("dispatch.py")
 

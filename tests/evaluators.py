@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from zeroplay.games import TICTACTOE
-from zeroplay.perfect import Solver
+from zeroplay.play.perfect import Solver
 
 
 class PerfectTicTacToe:

@@ -1,4 +1,4 @@
-"""A stand-in, in this process, for the few ``ray`` calls ``zeroplay.ray_actors`` makes, with
+"""A stand-in, in this process, for the few ``ray`` calls ``zeroplay.learn.ray_actors`` makes, with
 faults to order: call N of an actor method raises a given exception (as ``ray.get`` of its
 result would), or never returns (a hung actor). The exceptions are Ray's own."""
 

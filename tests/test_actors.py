@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import torch
 
-from zeroplay import actors as actors_module
-from zeroplay.actors import (
+from zeroplay.games import TICTACTOE
+from zeroplay.learn import actors as actors_module
+from zeroplay.learn.actors import (
     ActorError,
     ActorSettings,
     Batch,
@@ -31,11 +32,7 @@ from zeroplay.actors import (
     batch_seed,
     merge_deliveries,
 )
-from zeroplay.checkpoint import save_checkpoint
-from zeroplay.games import TICTACTOE
-from zeroplay.network import NetworkConfig, PolicyValueNet
-from zeroplay.replay import held_out_rows, read_samples
-from zeroplay.runconfig import (
+from zeroplay.learn.config import (
     EvaluationConfig,
     GatingConfig,
     RunConfig,
@@ -43,7 +40,10 @@ from zeroplay.runconfig import (
     TrainingConfig,
     to_toml,
 )
-from zeroplay.selfplay import Samples, SelfPlayStats
+from zeroplay.learn.replay import held_out_rows, read_samples
+from zeroplay.learn.selfplay import Samples, SelfPlayStats
+from zeroplay.net.checkpoint import save_checkpoint
+from zeroplay.net.network import NetworkConfig, PolicyValueNet
 
 SMALL_NET = NetworkConfig(blocks=1, channels=8, value_hidden=8)
 SELFPLAY = SelfPlayConfig(games_per_iteration=8, simulations=16)
@@ -182,8 +182,8 @@ def test_actors_that_keep_dying_stop_the_run_with_one_line():
 
 
 def test_ray_missing_says_how_to_install_it(monkeypatch):
-    from zeroplay.actors import ActorSettings
-    from zeroplay.ray_actors import RayActors
+    from zeroplay.learn.actors import ActorSettings
+    from zeroplay.learn.ray_actors import RayActors
 
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError
     with pytest.raises(ActorError, match=r"pip install 'zeroplay\[ray\]'"):
@@ -302,7 +302,7 @@ def test_a_ray_actor_lost_any_way_is_replaced_and_its_batch_played_again(
     pytest.importorskip("ray", reason="Ray is an extra: pip install -e '.[ray]'")
     from fake_ray import FakeRay
 
-    from zeroplay.ray_actors import RayActors
+    from zeroplay.learn.ray_actors import RayActors
 
     fake = FakeRay(faults={2: ray_fault(fault)})  # the second batch's result
     monkeypatch.setitem(sys.modules, "ray", fake)
@@ -328,7 +328,7 @@ def _run_with_a_dying_actor(tmp_path: Path, backend: list[str]) -> tuple[Path, l
     config = tmp_path / "run.toml"
     config.write_text(to_toml(RUN))
     folder = tmp_path / "run"
-    command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
+    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
                "--run", str(folder), "--config", str(config), "--quiet",
                "--precision", "float32", "--device", "cpu", *backend]
     # Actor 0 dies once the first game of its second batch has ended.
@@ -372,7 +372,7 @@ def test_a_ray_run_replaces_an_actor_killed_mid_batch(tmp_path):
 def _run(folder: Path, config: RunConfig, backend: list[str], env: dict) -> None:
     config_path = folder.parent / f"{folder.name}.toml"
     config_path.write_text(to_toml(config))
-    command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
+    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
                "--run", str(folder), "--config", str(config_path), "--quiet",
                "--precision", "float32", "--device", "cpu", *backend]
     done = subprocess.run(command, capture_output=True, text=True, timeout=600,
@@ -396,8 +396,8 @@ def test_a_workers_run_is_the_same_for_a_seed_whoever_is_the_bottleneck(tmp_path
 
 
 def test_a_second_selfplay_on_a_folder_in_use_stops_with_one_line(tmp_path, capsys):
-    from zeroplay.cli import main
-    from zeroplay.run import folder_lock
+    from zeroplay.cli.main import main
+    from zeroplay.learn.run import folder_lock
 
     folder = tmp_path / "run"
     folder.mkdir()
@@ -417,7 +417,7 @@ def test_a_second_selfplay_on_a_folder_in_use_stops_with_one_line(tmp_path, caps
     (["--actor-timeout", "5"], "--actor-timeout needs --workers or --ray"),
 ])
 def test_actor_options_that_cannot_work_stop_with_one_line(tmp_path, capsys, flags, says):
-    from zeroplay.cli import main
+    from zeroplay.cli.main import main
 
     folder = tmp_path / "run"
     assert main(["selfplay", "--game", "tictactoe", "--run", str(folder), *flags]) != 0

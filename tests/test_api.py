@@ -8,8 +8,8 @@ import sys
 import torch
 
 import zeroplay
-from zeroplay.run import Run
-from zeroplay.runconfig import to_toml
+from zeroplay.learn.config import to_toml
+from zeroplay.learn.run import Run
 
 
 def test_import_zeroplay_stays_light():

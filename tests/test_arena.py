@@ -11,10 +11,10 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from zeroplay.agents import Agent, Analysis, RandomAgent
-from zeroplay.arena import match_result, play_match, random_openings
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.stats import wilson_interval
+from zeroplay.play.agents import Agent, Analysis, RandomAgent
+from zeroplay.play.arena import match_result, play_match, random_openings
+from zeroplay.util.stats import wilson_interval
 
 
 class FirstLegal(Agent):
@@ -99,7 +99,7 @@ def test_match_result_from_counts_alone_treats_every_game_as_independent():
 
 
 def zeroplay(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args],
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args],
                           capture_output=True, text=True, timeout=120)
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zeroplay.cache import CachedEvaluator, position_keys
-from zeroplay.config import SearchConfig
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.perfect import solve_all
-from zeroplay.searcher import Searcher
+from zeroplay.play.perfect import solve_all
+from zeroplay.search.cache import CachedEvaluator, position_keys
+from zeroplay.search.config import SearchConfig
+from zeroplay.search.searcher import Searcher
 
 
 class HashedEvaluator:

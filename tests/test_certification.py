@@ -16,7 +16,7 @@ import pytest
 from benchmark_script import load_benchmark
 from pons_sets import PONS
 
-from zeroplay.evaluation import (
+from zeroplay.evaluate.mistakes import (
     CERTIFY_FOLDER,
     PONS_SETS,
     POSITION_RANGES,
@@ -160,7 +160,7 @@ def test_unseen_pons_shares_no_position_with_tune_or_what_tuning_saw(pons):
 
 def test_eval_and_the_benchmark_select_the_same_certification_set(certify):
     result = subprocess.run(
-        [sys.executable, "-m", "zeroplay.cli", "eval", "random", "--game", "connect4",
+        [sys.executable, "-m", "zeroplay.cli.main", "eval", "random", "--game", "connect4",
          "--range", "certify", "--json"],
         capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert result.returncode == 0, result.stderr
@@ -182,7 +182,7 @@ def test_eval_and_the_benchmark_select_the_same_certification_set(certify):
 ])
 def test_a_range_used_wrongly_is_a_one_line_error(args):
     result = subprocess.run(
-        [sys.executable, "-m", "zeroplay.cli", "eval", "random", "--game", "connect4", *args],
+        [sys.executable, "-m", "zeroplay.cli.main", "eval", "random", "--game", "connect4", *args],
         capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr

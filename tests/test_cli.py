@@ -9,12 +9,12 @@ import sys
 import pytest
 
 from zeroplay.games import GAMES
-from zeroplay.names import GAME_NAMES
+from zeroplay.games.registry import GAME_MODULES as GAME_NAMES
 
 
 def zeroplay(*args: str, stdin: str = "", timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "zeroplay.cli", *args],
+        [sys.executable, "-m", "zeroplay.cli.main", *args],
         input=stdin, capture_output=True, text=True, timeout=timeout,
     )  # fmt: skip
 
@@ -87,7 +87,7 @@ def test_analyze_random_agent_is_reproducible_with_a_seed():
 def test_analyze_answers_each_line_before_the_next_arrives():
     # Interactive use: write one line, read its answer, then write the next.
     process = subprocess.Popen(
-        [sys.executable, "-m", "zeroplay.cli", "analyze", "--game", "tictactoe", "--agent",
+        [sys.executable, "-m", "zeroplay.cli.main", "analyze", "--game", "tictactoe", "--agent",
          "random"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -212,8 +212,8 @@ def test_arena_json_counts_add_up():
 
 
 def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
-    from zeroplay.agents import AgentSpecError, PolicyAgent, RandomAgent, make_agent
     from zeroplay.games import TICTACTOE
+    from zeroplay.play.agents import AgentSpecError, PolicyAgent, RandomAgent, make_agent
 
     result = zeroplay("arena", "checkpoints/tictactoe.pt", "random", "--game", "tictactoe",
                       "--sims", "0", "--games", "4", "--json")
@@ -228,8 +228,8 @@ def test_sims_0_plays_the_raw_policy_against_agents_without_simulations():
 
 
 def test_configure_changes_what_the_next_search_spends():
-    from zeroplay.agents import make_agent
     from zeroplay.games import TICTACTOE
+    from zeroplay.play.agents import make_agent
 
     agent = make_agent("mcts:30", TICTACTOE, simulations=0)
     state = TICTACTOE.initial_state()

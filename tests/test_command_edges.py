@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from tiny_runs import TINY
 
-from zeroplay.cli import main
-from zeroplay.runconfig import GatingConfig, SelfPlayConfig, to_toml
+from zeroplay.cli.main import main
+from zeroplay.learn.config import GatingConfig, SelfPlayConfig, to_toml
 
 ROOT = Path(__file__).resolve().parent.parent
 # Smaller still than TINY: two games an iteration, one training step, no gating match.
@@ -109,7 +109,7 @@ def chmod_denies(folder: Path) -> bool:
 @pytest.mark.parametrize("kind", ["selfplay", "pg"])
 def test_an_unwritable_run_folder_is_refused_before_any_work(tmp_path, capsys, kind,
                                                              monkeypatch):
-    import zeroplay.run
+    import zeroplay.learn.run
 
     folder = tmp_path / "run"
     folder.mkdir()
@@ -118,8 +118,8 @@ def test_an_unwritable_run_folder_is_refused_before_any_work(tmp_path, capsys, k
         folder.chmod(0o700)
         pytest.skip("this user writes in a folder whatever its mode (root)")
     built = []  # a network built means the work began
-    real_init = zeroplay.run.PolicyValueNet.__init__
-    monkeypatch.setattr(zeroplay.run.PolicyValueNet, "__init__",
+    real_init = zeroplay.learn.run.PolicyValueNet.__init__
+    monkeypatch.setattr(zeroplay.learn.run.PolicyValueNet, "__init__",
                         lambda self, *a, **k: built.append(1) or real_init(self, *a, **k))
     try:
         assert main(new_run_args(kind, folder, tmp_path)) == 2
@@ -168,7 +168,7 @@ def test_every_command_that_takes_a_checkpoint_takes_a_shipped_name(tmp_path, mo
 
 
 def test_selfplay_init_takes_a_shipped_name(tmp_path, monkeypatch):
-    from zeroplay.checkpoint import load_checkpoint
+    from zeroplay.net.checkpoint import load_checkpoint
 
     args = new_run_args("selfplay", tmp_path / "run", tmp_path)
     monkeypatch.chdir(tmp_path)

@@ -21,9 +21,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SEARCH_SCRIPT = """
 import numpy as np
 from zeroplay.games import TICTACTOE
-from zeroplay.config import SearchConfig
-from zeroplay.evaluators import UniformEvaluator
-from zeroplay.searcher import Searcher
+from zeroplay.search.config import SearchConfig
+from zeroplay.search.evaluators import UniformEvaluator
+from zeroplay.search.searcher import Searcher
 searcher = Searcher(TICTACTOE, UniformEvaluator(), SearchConfig(simulations=45))
 searcher.set_root(0, TICTACTOE.initial_state())
 searcher.search(np.arange(1))

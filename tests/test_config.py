@@ -9,8 +9,8 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from zeroplay import cli
-from zeroplay.runconfig import SECTIONS, RunConfig, default_config, validate
+from zeroplay.cli import main as cli
+from zeroplay.learn.config import SECTIONS, RunConfig, default_config, validate
 
 # One out-of-range value for every numeric setting (the test below checks the table is
 # complete). Written independently of the declared ranges in the dataclasses.
@@ -131,7 +131,7 @@ def test_a_search_too_large_for_memory_is_refused_up_front(tmp_path, capsys):
     ("arena", "mcts:100000000", "random", "--game", "connect4", "--games", "2"),
 ])
 def test_huge_simulation_counts_are_one_line_errors(args):
-    result = subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], input="4\n",
+    result = subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], input="4\n",
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
@@ -139,7 +139,7 @@ def test_huge_simulation_counts_are_one_line_errors(args):
 
 
 def test_no_gating_games_needs_always_promote():
-    from zeroplay.runconfig import ConfigError, from_toml
+    from zeroplay.learn.config import ConfigError, from_toml
 
     with pytest.raises(ConfigError, match="always_promote"):
         from_toml("[gating]\ngames = 0\nalways_promote = false\n", "connect4")
@@ -175,8 +175,8 @@ class GameRows:
 
 @pytest.mark.parametrize("every", [0, 2, 20])
 def test_held_out_every_at_its_edges_trains_and_holds_out(every):
-    from zeroplay.replay import held_out_rows
-    from zeroplay.runconfig import from_toml
+    from zeroplay.learn.config import from_toml
+    from zeroplay.learn.replay import held_out_rows
 
     assert from_toml(f"[training]\nheld_out_every = {every}\n",
                      "tictactoe").training.held_out_every == every

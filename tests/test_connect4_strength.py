@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from benchmark_script import load_benchmark
 
-from zeroplay.agents import make_agent
 from zeroplay.games import CONNECT4
+from zeroplay.play.agents import make_agent
 
 
 def _script():

@@ -1,4 +1,4 @@
-"""Mistake rates against perfect play (``zeroplay.evaluation``, ``zeroplay eval``)."""
+"""Mistake rates against perfect play (``zeroplay.evaluate.mistakes``, ``zeroplay eval``)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 import reference_rules as rules
 
-from zeroplay import evaluation
-from zeroplay.agents import Agent, Analysis, PolicyAgent, make_agent
-from zeroplay.evaluation import (
+from zeroplay.evaluate import mistakes as evaluation
+from zeroplay.evaluate.mistakes import (
     STAGES,
     PositionFileError,
     evaluate_agent,
@@ -25,13 +24,14 @@ from zeroplay.evaluation import (
     solved_positions,
 )
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.play.agents import Agent, Analysis, PolicyAgent, make_agent
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def zeroplay(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], capture_output=True,
                           text=True, timeout=300, cwd=ROOT)
 
 
@@ -292,7 +292,7 @@ def opening_and_end_positions(count: int = 4):
 
 
 def test_perfect_agents_fallback_moves_are_counted_apart():
-    from zeroplay.agents import PerfectAgent
+    from zeroplay.play.agents import PerfectAgent
 
     positions = opening_and_end_positions()
     fallback = RecordingLowestMoveAgent(CONNECT4)

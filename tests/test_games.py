@@ -9,13 +9,13 @@ import sys
 import numpy as np
 import pytest
 
-from zeroplay.agents import make_agent
 from zeroplay.games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game
 from zeroplay.games.make_dispatch import source
 from zeroplay.games.registry import GAME_MODULES
+from zeroplay.games.registry import GAME_MODULES as GAME_NAMES
 from zeroplay.games.testing import check_game
-from zeroplay.names import GAME_NAMES
-from zeroplay.runconfig import default_config
+from zeroplay.learn.config import default_config
+from zeroplay.play.agents import make_agent
 
 
 @pytest.mark.parametrize("game", GAMES.values(), ids=lambda g: g.name)

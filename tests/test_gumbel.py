@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from evaluators import PerfectTicTacToe
 
-from zeroplay import gumbel
-from zeroplay.config import SearchConfig
-from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.perfect import solve_all
-from zeroplay.searcher import Searcher
+from zeroplay.play.perfect import solve_all
+from zeroplay.search import gumbel
+from zeroplay.search.config import SearchConfig
+from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.search.searcher import Searcher
 
 
 class PythonUniform:
@@ -200,7 +200,7 @@ def test_improved_policy_matches_the_papers_formula(m, n, rescale):
 
 
 def test_without_gumbel_noise_the_top_priors_are_considered_whatever_the_seed():
-    from zeroplay.agents import make_agent
+    from zeroplay.play.agents import make_agent
 
     evaluator = make_agent(None, CONNECT4, seed=0, rollout_weight=0.0).evaluator
     state, _ = CONNECT4.play_sequence("12")  # no mirror image: no tied priors
@@ -271,8 +271,8 @@ def test_search_mode_is_checked():
 
 
 def test_agents_and_cli_take_the_search_mode():
-    from zeroplay import cli
-    from zeroplay.agents import AgentSpecError, make_agent
+    from zeroplay.cli import main as cli
+    from zeroplay.play.agents import AgentSpecError, make_agent
 
     agent = make_agent("mcts:40", TICTACTOE, seed=1, search="gumbel")
     assert agent.config.search == "gumbel" and "gumbel" in agent.name
@@ -293,8 +293,8 @@ def test_agents_and_cli_take_the_search_mode():
 
 
 def test_arena_takes_each_agents_search_and_simulations():
-    from zeroplay import cli
-    from zeroplay.commands import agent_from_args
+    from zeroplay.cli import main as cli
+    from zeroplay.cli.options import agent_from_args
 
     args = cli.build_parser().parse_args(
         ["arena", "mcts", "mcts", "--game", "tictactoe", "--sims", "8,24",
@@ -306,8 +306,8 @@ def test_arena_takes_each_agents_search_and_simulations():
 
 
 def test_gumbel_self_play_records_the_improved_policy():
-    from zeroplay.runconfig import SelfPlayConfig
-    from zeroplay.selfplay import play_games
+    from zeroplay.learn.config import SelfPlayConfig
+    from zeroplay.learn.selfplay import play_games
 
     cfg = SelfPlayConfig(games_per_iteration=3, simulations=12, search="gumbel",
                          max_considered_actions=4)
@@ -321,7 +321,7 @@ def test_gumbel_self_play_records_the_improved_policy():
 
 
 def test_run_config_checks_the_search_mode():
-    from zeroplay.runconfig import ConfigError, from_toml, to_toml, validate
+    from zeroplay.learn.config import ConfigError, from_toml, to_toml, validate
 
     config = from_toml('[selfplay]\nsearch = "gumbel"\n', "tictactoe")
     assert validate(config).selfplay.search == "gumbel"

@@ -15,22 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from zeroplay import network
-from zeroplay.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from zeroplay.errors import UserError
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.network import (
-    NetworkConfig,
-    NetworkEvaluator,
-    PolicyValueNet,
-    compute_dtype,
-    fused_for_inference,
-    masked_log_softmax,
-    memory_format_for,
-)
-from zeroplay.replay import ReplayBuffer, read_samples, write_samples
-from zeroplay.run import INTERRUPT_AT_ENV
-from zeroplay.runconfig import (
+from zeroplay.learn.config import (
     EvaluationConfig,
     GatingConfig,
     RunConfig,
@@ -39,8 +25,22 @@ from zeroplay.runconfig import (
     from_toml,
     to_toml,
 )
-from zeroplay.selfplay import play_games
-from zeroplay.training import augment, make_optimizer, train
+from zeroplay.learn.replay import ReplayBuffer, read_samples, write_samples
+from zeroplay.learn.run import INTERRUPT_AT_ENV
+from zeroplay.learn.selfplay import play_games
+from zeroplay.learn.training import augment, make_optimizer, train
+from zeroplay.net import network
+from zeroplay.net.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from zeroplay.net.network import (
+    NetworkConfig,
+    NetworkEvaluator,
+    PolicyValueNet,
+    compute_dtype,
+    fused_for_inference,
+    masked_log_softmax,
+    memory_format_for,
+)
+from zeroplay.util.errors import UserError
 
 TINY = RunConfig(
     game="tictactoe",
@@ -60,7 +60,7 @@ def _default_sigint() -> None:
 
 
 def zeroplay(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], capture_output=True,
                           text=True, timeout=300, preexec_fn=_default_sigint, **kwargs)
 
 
@@ -150,7 +150,7 @@ def test_channels_last_on_a_cpu_gives_the_default_layouts_results():
 
 
 def test_a_run_warns_only_where_the_automatic_choice_left_a_cpu_in_float32():
-    from zeroplay.commands.selfplay import precision_note
+    from zeroplay.cli.selfplay import precision_note
 
     cpu, gpu = torch.device("cpu"), torch.device("cuda")
     assert "no AMX" in precision_note(cpu, torch.float32, "auto")
@@ -528,8 +528,8 @@ def test_run_evaluates_against_a_fixed_opponent(tmp_path):
 
 
 def test_mean_playouts_are_exact_where_one_move_is_left():
-    from zeroplay.perfect import Solver
-    from zeroplay.rollout import mean_playouts
+    from zeroplay.play.perfect import Solver
+    from zeroplay.search.rollout import mean_playouts
 
     solver = Solver(TICTACTOE)
     rng = np.random.default_rng(0)
@@ -547,7 +547,7 @@ def test_mean_playouts_are_exact_where_one_move_is_left():
 
 
 def test_mixed_evaluator_blends_network_and_playouts():
-    from zeroplay.evaluators import MixedEvaluator
+    from zeroplay.search.evaluators import MixedEvaluator
 
     torch.manual_seed(0)
     net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
@@ -565,8 +565,8 @@ def test_mixed_evaluator_blends_network_and_playouts():
 
 
 def test_rollout_weight_reaches_checkpoint_agents(tmp_path):
-    from zeroplay.agents import make_agent
-    from zeroplay.evaluators import MixedEvaluator
+    from zeroplay.play.agents import make_agent
+    from zeroplay.search.evaluators import MixedEvaluator
 
     net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
     path = tmp_path / "c4.pt"
@@ -583,7 +583,7 @@ def test_rollout_weight_reaches_checkpoint_agents(tmp_path):
 
 
 def test_the_iteration_line_fits_a_terminal_and_shows_progress():
-    from zeroplay.run import summary_line
+    from zeroplay.learn.run import summary_line
 
     record = {
         "iteration": 134, "promoted": False, "best_generation": 131,

@@ -22,7 +22,7 @@ def label_rows(name: str, count: int) -> list[tuple[str, list[str]]]:
 
 
 def zeroplay(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], input=stdin,
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], input=stdin,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -79,7 +79,7 @@ def test_bad_time_is_one_line():
 def test_the_shipped_position_set_is_stratified_and_solver_labelled():
     import numpy as np
 
-    from zeroplay.evaluation import load_positions
+    from zeroplay.evaluate.mistakes import load_positions
     from zeroplay.games import CONNECT4
     from zeroplay.games.connect4_solver import Connect4Solver
 

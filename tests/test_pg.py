@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from zeroplay.games import TICTACTOE
-from zeroplay.network import NetworkConfig, PolicyValueNet, masked_log_softmax
+from zeroplay.net.network import NetworkConfig, PolicyValueNet, masked_log_softmax
 from zeroplay.pg import losses
 from zeroplay.pg.config import (
     PGConfig,
@@ -34,7 +34,7 @@ TINY_NET = NetworkConfig(blocks=0, channels=8, value_hidden=8)
 def zeroplay(*args: str, env: dict | None = None, timeout: float = 120):
     import os
 
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], capture_output=True,
                           text=True, timeout=timeout, env={**os.environ, **(env or {})})
 
 
@@ -342,7 +342,7 @@ def test_a_crash_at_any_write_of_a_save_resumes_to_the_same_folder(tmp_path, mon
     (["--env", "cartpole", "--algo", "ppo"], "runs --algo reinforce"),
 ])
 def test_bad_settings_are_one_line(tmp_path, capsys, args, message):
-    from zeroplay.cli import main
+    from zeroplay.cli.main import main
 
     if "--env" not in args:
         args = ["--algo", "ppo", "--game", "tictactoe", "--run", str(tmp_path / "r"), *args]
@@ -365,7 +365,7 @@ def test_a_run_refuses_another_algorithm_and_new_settings(tmp_path):
 
 # ---- a short run beats random; A3C; the AlphaGo recipe; CartPole -------------------------------
 def test_a_short_run_improves_on_random(tmp_path):
-    from zeroplay.checkpoint import load_checkpoint
+    from zeroplay.net.checkpoint import load_checkpoint
     from zeroplay.pg.evaluation import PolicyEvaluation
     from zeroplay.pg.run import PGRun
 
@@ -383,7 +383,7 @@ def test_a_short_run_improves_on_random(tmp_path):
 def test_connect_four_runs_are_measured_on_the_shipped_positions():
     # best.pt of a Connect Four run is chosen by the raw policy's mistakes on the shipped
     # 300 labelled positions (as the AlphaZero loop's), not by a score against random.
-    from zeroplay.evaluation import evaluate_agent, load_positions
+    from zeroplay.evaluate.mistakes import evaluate_agent, load_positions
     from zeroplay.games import CONNECT4
     from zeroplay.pg.evaluation import PolicyEvaluation, RawPolicyAgent
 
@@ -412,7 +412,7 @@ def test_a3c_replaces_an_actor_that_dies(tmp_path, monkeypatch):
     # The one actor exits as under kill -9 before sending its second gradient; the learner
     # starts another in its slot and the run goes on (without a replacement it would wait
     # for a gradient that never comes, and fail at the shortened timeout).
-    from zeroplay.actors import ACTOR_CRASH_AT_ENV
+    from zeroplay.learn.actors import ACTOR_CRASH_AT_ENV
     from zeroplay.pg import a3c
     from zeroplay.pg.run import PGRun
 
@@ -443,9 +443,9 @@ def test_a3c_a_dead_actors_late_gradient_does_not_count_for_its_successor():
     assert actors.delivered == [True, True]
 
 def test_the_alphago_recipe_gives_a_searchable_checkpoint(tmp_path):
-    from zeroplay.agents import RandomAgent, make_agent
-    from zeroplay.arena import play_match
     from zeroplay.pg.run import PGRun
+    from zeroplay.play.agents import RandomAgent, make_agent
+    from zeroplay.play.arena import play_match
 
     settings = {**SMALL_SETTINGS,
                 "alphago": {"rl_iterations": 2, "value_games": 1000, "value_steps": 150}}

@@ -1,7 +1,7 @@
 """The ``zeroplay play`` board (issue 33 item 6): another game from the ``--position`` given,
 undo and redo, the move list, game records, hints with the top candidates, ``--device``.
 
-Each test pipes a game into the command's entry (``zeroplay.cli.main``, standard input
+Each test pipes a game into the command's entry (``zeroplay.cli.main.main``, standard input
 patched) and reads what it printed; tic-tac-toe and few simulations keep them fast.
 """
 
@@ -12,7 +12,7 @@ import json
 import re
 import sys
 
-from zeroplay.cli import main
+from zeroplay.cli.main import main
 
 
 class TerminalInput(io.StringIO):
@@ -131,7 +131,7 @@ def test_play_waits_for_its_background_compile_before_it_ends():
     import threading
     import time
 
-    from zeroplay.commands.play import finish_warm_up
+    from zeroplay.cli.play import finish_warm_up
 
     warming = threading.Thread(target=time.sleep, args=(0.3,), daemon=True)
     warming.start()

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 from tiny_runs import TINY
 
-from zeroplay.runconfig import to_toml
+from zeroplay.learn.config import to_toml
 
 
 def free_port() -> int:
@@ -125,7 +125,7 @@ def test_a_selfplay_run_uses_a_ray_cluster_started_as_the_guide_says(tmp_path):
         config = tmp_path / "tiny.toml"
         config.write_text(to_toml(replace(TINY, iterations=1)))
         folder = tmp_path / "run"
-        command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
+        command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
                    "--run", str(folder), "--config", str(config), "--quiet",
                    "--precision", "float32", "--device", "cpu",
                    "--ray", f"127.0.0.1:{port}", "--workers", "1"]

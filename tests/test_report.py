@@ -10,22 +10,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zeroplay.agents import make_agent
-from zeroplay.errors import UserError
-from zeroplay.evaluation import evaluate_agent, solved_positions
+from zeroplay.evaluate.mistakes import evaluate_agent, solved_positions
 from zeroplay.games import TICTACTOE
+from zeroplay.play.agents import make_agent
+from zeroplay.util.errors import UserError
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def zeroplay(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "zeroplay.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], capture_output=True,
                           text=True, timeout=300, cwd=cwd)
 
 
 def record(iteration: int, evaluation: bool, ground_truth: bool) -> dict:
-    """One metrics.jsonl line as zeroplay.run writes it (and the planned ground_truth)."""
+    """One metrics.jsonl line as zeroplay.learn.run writes it (and the planned ground_truth)."""
     rng = np.random.default_rng(iteration)
     result = {
         "iteration": iteration, "generation": iteration, "best_generation": iteration - 1 +
@@ -69,7 +69,7 @@ def assert_png(path: Path) -> None:
 
 def test_run_report_writes_readable_pngs(tmp_path):
     pytest.importorskip("matplotlib", reason="matplotlib is the optional 'report' extra")
-    from zeroplay.report import report_run, wall_minutes
+    from zeroplay.evaluate.report import report_run, wall_minutes
 
     run = write_run(tmp_path / "run")
     written, skipped = report_run(run)
@@ -80,14 +80,14 @@ def test_run_report_writes_readable_pngs(tmp_path):
     for path in written:
         assert path.parent == run / "report"
         assert_png(path)
-    from zeroplay.report import read_metrics
+    from zeroplay.evaluate.report import read_metrics
 
     assert wall_minutes(read_metrics(run))[-1] == pytest.approx(8 * 45 / 60)
 
 
 def test_run_report_skips_what_is_absent(tmp_path):
     pytest.importorskip("matplotlib", reason="matplotlib is the optional 'report' extra")
-    from zeroplay.report import report_run
+    from zeroplay.evaluate.report import report_run
 
     run = write_run(tmp_path / "run", iterations=3, evaluation=False, ground_truth=False)
     written, skipped = report_run(run, tmp_path / "out")
@@ -100,7 +100,7 @@ def test_run_report_skips_what_is_absent(tmp_path):
 
 
 def test_bad_run_folders_are_user_errors(tmp_path):
-    from zeroplay.report import read_metrics
+    from zeroplay.evaluate.report import read_metrics
 
     with pytest.raises(UserError, match=r"no metrics\.jsonl"):
         read_metrics(tmp_path)
@@ -111,7 +111,7 @@ def test_bad_run_folders_are_user_errors(tmp_path):
 
 def test_mistakes_by_stage_plot(tmp_path):
     pytest.importorskip("matplotlib", reason="matplotlib is the optional 'report' extra")
-    from zeroplay.report import plot_mistakes_by_stage
+    from zeroplay.evaluate.report import plot_mistakes_by_stage
 
     positions = solved_positions(TICTACTOE)
     evaluations = [evaluate_agent(make_agent(spec, TICTACTOE, seed=0), positions)
@@ -132,7 +132,7 @@ def test_report_command_on_a_run_and_on_checkpoints(tmp_path, capsys):
     assert result.returncode == 0, result.stderr
     assert "overall" in result.stdout
     assert_png(tmp_path / "ckpt" / "mistakes_by_stage.png")
-    from zeroplay.cli import main
+    from zeroplay.cli.main import main
 
     for args in (["report", str(tmp_path / "absent")], ["report", checkpoint],
                  ["report", str(run), checkpoint, "--game", "tictactoe"]):
@@ -149,7 +149,7 @@ def test_without_matplotlib_one_line_says_how_to_install(tmp_path):
             "        if name.split('.')[0] == 'matplotlib':\n"
             "            raise ImportError(name)\n"
             "sys.meta_path.insert(0, Refuse())\n"
-            "from zeroplay.cli import main\n"
+            "from zeroplay.cli.main import main\n"
             f"sys.exit(main(['report', {str(run)!r}]))\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120, cwd=ROOT)

@@ -14,11 +14,11 @@ import pytest
 import torch
 from tiny_runs import TINY
 
-from zeroplay.runconfig import EvaluationConfig, GatingConfig, SelfPlayConfig
+from zeroplay.learn.config import EvaluationConfig, GatingConfig, SelfPlayConfig
 
 plt = pytest.importorskip("matplotlib.pyplot", reason="matplotlib is the optional 'report' extra")
 
-from zeroplay import report  # noqa: E402  (after the skip: report draws with matplotlib)
+from zeroplay.evaluate import report  # noqa: E402  (after the skip: report draws with matplotlib)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 GATED = replace(TINY, iterations=2,
@@ -40,8 +40,8 @@ EXPECTED = {"gated": RUN_CHARTS, "always": RUN_CHARTS, "resumed": RUN_CHARTS | {
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
+    from zeroplay.learn.run import Run
     from zeroplay.pg.run import PGRun
-    from zeroplay.run import Run
 
     base = tmp_path_factory.mktemp("runs")
 

@@ -1,5 +1,5 @@
 """The results tables in README.md and docs/ are generated from the records in docs/results/
-(``python -m zeroplay.results``): a table edited by hand, or a record changed without
+(``python -m zeroplay.evaluate.results``): a table edited by hand, or a record changed without
 regenerating the tables, fails here."""
 
 from __future__ import annotations
@@ -12,9 +12,15 @@ from pathlib import Path
 
 import pytest
 
-from zeroplay.errors import UserError
-from zeroplay.records import RECORD_FIELDS, make_record, write_record
-from zeroplay.results import TABLES, check_documents, load_records, rewrite_text, table_names
+from zeroplay.evaluate.records import RECORD_FIELDS, make_record, write_record
+from zeroplay.evaluate.results import (
+    TABLES,
+    check_documents,
+    load_records,
+    rewrite_text,
+    table_names,
+)
+from zeroplay.util.errors import UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -53,7 +59,7 @@ def test_a_hand_edited_table_fails_the_check(tmp_path: Path) -> None:
     results_md.write_text(edited)
     assert check_documents(root) == [("docs/RESULTS.md", "shipped-strength")]
     # The command says so and exits 1; without --check it rewrites the table back.
-    command = [sys.executable, "-m", "zeroplay.results", "--root", str(root)]
+    command = [sys.executable, "-m", "zeroplay.evaluate.results", "--root", str(root)]
     checked = subprocess.run([*command, "--check"], capture_output=True, text=True)
     assert checked.returncode == 1
     assert "docs/RESULTS.md: shipped-strength" in checked.stdout
@@ -109,7 +115,7 @@ def test_a_written_record_carries_its_provenance(tmp_path: Path) -> None:
 
 
 def test_the_check_runs_as_a_command() -> None:
-    result = subprocess.run([sys.executable, "-m", "zeroplay.results", "--check"],
+    result = subprocess.run([sys.executable, "-m", "zeroplay.evaluate.results", "--check"],
                             capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -194,7 +200,7 @@ def test_actors_throughput_records_its_runs() -> None:
 
 
 def test_bench_records_its_selfplay_rows() -> None:
-    from zeroplay.commands.bench import bench_record
+    from zeroplay.cli.bench import bench_record
 
     def selfplay(search="puct", slots=128, games=128, cache=True, precision="bfloat16",
                  rate=187.9):
@@ -219,7 +225,7 @@ def test_bench_records_its_selfplay_rows() -> None:
 
 
 def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPatch) -> None:
-    from zeroplay.records import command_line
+    from zeroplay.evaluate.records import command_line
 
     script = ROOT / "benchmarks" / "gating_noise.py"
     assert command_line([str(script), "--matches", "2"]) == \
@@ -229,7 +235,7 @@ def test_a_record_says_how_to_run_its_command_again(monkeypatch: pytest.MonkeyPa
     assert command_line([str(script), "--opponents", ""]) == \
         "python benchmarks/gating_noise.py --opponents ''"
     monkeypatch.setattr(sys, "argv", [str(script), "--games", "30"])
-    from zeroplay.records import THREAD_VARIABLES
+    from zeroplay.evaluate.records import THREAD_VARIABLES
 
     for name in THREAD_VARIABLES:  # other tests run the CLI in-process, which sets some
         monkeypatch.delenv(name, raising=False)

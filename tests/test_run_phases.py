@@ -19,22 +19,22 @@ import torch
 from evaluators import PerfectTicTacToe
 from tiny_runs import TINY
 
-from zeroplay import run as run_module
-from zeroplay.arena import match_result
 from zeroplay.games import TICTACTOE
-from zeroplay.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
-from zeroplay.perfect import solve_all
-from zeroplay.replay import ReplayBuffer, read_samples, window_size
-from zeroplay.run import Run, chained_elo, promotes
-from zeroplay.runconfig import (
+from zeroplay.learn import run as run_module
+from zeroplay.learn.config import (
     GatingConfig,
     SelfPlayConfig,
     TrainingConfig,
     to_toml,
 )
-from zeroplay.searcher import Searcher
-from zeroplay.selfplay import Samples, play_games
-from zeroplay.training import learning_rate
+from zeroplay.learn.replay import ReplayBuffer, read_samples, window_size
+from zeroplay.learn.run import Run, chained_elo, promotes
+from zeroplay.learn.selfplay import Samples, play_games
+from zeroplay.learn.training import learning_rate
+from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
+from zeroplay.play.arena import match_result
+from zeroplay.play.perfect import solve_all
+from zeroplay.search.searcher import Searcher
 
 
 def fake_samples(rows: int, games: int = 1) -> Samples:
@@ -193,7 +193,7 @@ def test_root_noise_reaches_the_policy_target_on_reused_trees(monkeypatch):
     # A noised search must be the search the noise asked for: the same targets as searches
     # that never keep a tree (where noise is mixed in before the first simulation), not a
     # kept root's visits with a few noised simulations on top.
-    import zeroplay.selfplay as selfplay
+    import zeroplay.learn.selfplay as selfplay
 
     cfg = SelfPlayConfig(games_per_iteration=12, simulations=64, dirichlet_epsilon=0.5,
                          temperature_moves=4)
@@ -229,7 +229,7 @@ def test_positions_before_a_random_move_learn_their_search_value():
 
 def test_random_openings_start_games_at_many_plies_none_recorded_or_over():
     from zeroplay.games.base import PLY
-    from zeroplay.selfplay import random_opening
+    from zeroplay.learn.selfplay import random_opening
 
     rng = np.random.default_rng(0)
     for plies in range(9):
@@ -346,7 +346,7 @@ def test_kill_9_mid_save_then_resume_matches_an_uninterrupted_run(tmp_path, unin
     config = tmp_path / "tiny.toml"
     config.write_text(to_toml(TINY))
     folder = tmp_path / "run"
-    command = [sys.executable, "-m", "zeroplay.cli", "selfplay", "--game", "tictactoe",
+    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
                "--run", str(folder), "--config", str(config), "--quiet",
                "--precision", "float32", "--device", "cpu"]
     # The same thread count as the in-process runs: float sums depend on it.

@@ -16,13 +16,13 @@ import pytest
 import torch
 from tiny_runs import TINY
 
-from zeroplay.cli import main
-from zeroplay.network import NetworkConfig
-from zeroplay.replay import ReplayBuffer
-from zeroplay.run import Run
-from zeroplay.runconfig import (
+from zeroplay.cli.main import main
+from zeroplay.learn.config import (
     to_toml,
 )
+from zeroplay.learn.replay import ReplayBuffer
+from zeroplay.learn.run import Run
+from zeroplay.net.network import NetworkConfig
 
 PG_SETTINGS = {"network": {"blocks": 0, "channels": 8, "value_hidden": 8},
                "update": {"games_per_update": 16},
@@ -248,8 +248,8 @@ def test_pg_elapsed_counts_the_loading(tmp_path, monkeypatch):
 # ---- a lost optimiser file ---------------------------------------------------------------------
 @pytest.mark.parametrize("kind", ["selfplay", "pg"])
 def test_a_missing_optimizer_file_stops_the_resume(tmp_path, kind):
+    from zeroplay.learn.run import RunError
     from zeroplay.pg.run import PGRun, PGRunError
-    from zeroplay.run import RunError
 
     folder = tmp_path / "run"
     if kind == "selfplay":
@@ -270,9 +270,9 @@ def test_a_missing_optimizer_file_stops_the_resume(tmp_path, kind):
 def test_a_run_started_from_init_resumes_with_its_starting_command(tmp_path):
     """--init's checkpoint, not --config, gave the run its network: the same command with
     both resumes, where the network settings differ only from the config file's."""
-    from zeroplay.checkpoint import save_checkpoint
     from zeroplay.games import TICTACTOE
-    from zeroplay.network import PolicyValueNet
+    from zeroplay.net.checkpoint import save_checkpoint
+    from zeroplay.net.network import PolicyValueNet
 
     init = tmp_path / "start.pt"
     save_checkpoint(init, PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=4,

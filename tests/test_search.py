@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zeroplay import rng as rng_mod
-from zeroplay import search
-from zeroplay.agents import make_agent, rollout_mcts
-from zeroplay.arena import play_match
-from zeroplay.config import ROLLOUT_SEARCH, SearchConfig
-from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.games import CONNECT4, TICTACTOE
-from zeroplay.searcher import Searcher
+from zeroplay.play.agents import make_agent, rollout_mcts
+from zeroplay.play.arena import play_match
+from zeroplay.search import puct as search
+from zeroplay.search import rng as rng_mod
+from zeroplay.search.config import ROLLOUT_SEARCH, SearchConfig
+from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.search.searcher import Searcher
 
 
 class PythonUniform:
@@ -197,7 +197,7 @@ def test_a_tree_built_too_small_counts_its_failed_expansions():
     config = ROLLOUT_SEARCH.with_(simulations=2000, reuse_tree=False)
     searcher = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=0)
     assert searcher.failed_expansions == 0
-    from zeroplay.tree import make_tree
+    from zeroplay.search.tree import make_tree
 
     searcher.tree = make_tree(1, 50, searcher.tree.rng)  # far below capacity_for's 14,008
     searcher.set_root(0, CONNECT4.initial_state())
@@ -251,7 +251,7 @@ def assert_proofs_have_children(tree, b=0):
 
 @pytest.mark.parametrize("moves", ["", "4453"])
 def test_trimming_keeps_the_shallow_tree_and_its_statistics(moves):
-    from zeroplay.tree import make_room
+    from zeroplay.search.tree import make_room
 
     config = ROLLOUT_SEARCH.with_(simulations=3000)
     searcher = searched(CONNECT4, moves, RolloutEvaluator(), config)
@@ -368,7 +368,7 @@ def test_sims_option_leaves_an_explicit_mcts_count_alone():
                          [(10, 0, 0), (0, 0, 10), (0, 20, 0), (3, 1, 0), (1, 0, 0), (0, 1, 0),
                           (457, 15, 28), (5, 0, 5)])
 def test_elo_interval_is_never_zero_width_and_holds_the_estimate(wins, draws, losses):
-    from zeroplay.arena import match_result
+    from zeroplay.play.arena import match_result
 
     result = match_result(wins, draws, losses)
     low = -math.inf if result.elo_low is None else result.elo_low
@@ -386,7 +386,7 @@ def test_elo_interval_is_never_zero_width_and_holds_the_estimate(wins, draws, lo
 
 
 def test_elo_interval_narrows_with_more_games():
-    from zeroplay.arena import match_result
+    from zeroplay.play.arena import match_result
 
     few, many = match_result(7, 0, 3), match_result(70, 0, 30)
     assert few.elo == pytest.approx(many.elo)
@@ -400,7 +400,7 @@ class Terminal(io.StringIO):
 
 @pytest.mark.parametrize("cached", [True, False])
 def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
-    from zeroplay import searcher as searcher_module
+    from zeroplay.search import searcher as searcher_module
 
     kernel_cache = search.select_leaves._cache._cache_file
     monkeypatch.setattr(searcher_module, "_announced", False)

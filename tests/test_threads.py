@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from zeroplay import threads
-from zeroplay.actors import ActorSettings, ProcessActors
-from zeroplay.errors import UserError
-from zeroplay.runconfig import SelfPlayConfig
+from zeroplay.learn.actors import ActorSettings, ProcessActors
+from zeroplay.learn.config import SelfPlayConfig
+from zeroplay.util import threads
+from zeroplay.util.errors import UserError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -104,13 +104,13 @@ def _run_cli(code: str, **env: str) -> str:
 
 # The entry point, with the eval command replaced by one that reports what it found.
 CLI_PROBE = """
-import os, sys, zeroplay.commands.eval as command
+import os, sys, zeroplay.cli.eval as command
 def report(args):
     import torch
     print(os.environ.get("OMP_WAIT_POLICY"), torch.get_num_threads())
     return 0
 command.run = report
-from zeroplay.cli import main
+from zeroplay.cli.main import main
 sys.exit(main(["eval", "random", "--game", "tictactoe"]))
 """
 
@@ -130,7 +130,7 @@ def test_the_command_line_keeps_the_user_settings():
 
 
 def test_the_learner_leaves_the_local_actors_their_cores(monkeypatch):
-    from zeroplay.commands import selfplay
+    from zeroplay.cli import selfplay
 
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     monkeypatch.delenv(threads.THREADS_ENV, raising=False)

@@ -8,15 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zeroplay.agents import SearchAgent
-from zeroplay.config import SearchConfig
-from zeroplay.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.games import CONNECT4, TICTACTOE, Game
 from zeroplay.games.base import LAST_MOVER_WON, ONGOING, STATUS
 from zeroplay.games.connect4_solver import Connect4Solver
-from zeroplay.perfect import Solver
-from zeroplay.searcher import Searcher
-from zeroplay.tree import compact, make_room, make_tree
+from zeroplay.play.agents import SearchAgent
+from zeroplay.play.perfect import Solver
+from zeroplay.search.config import SearchConfig
+from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
+from zeroplay.search.searcher import Searcher
+from zeroplay.search.tree import compact, make_room, make_tree
 
 
 def proof_errors(tree, b: int = 0, exact_value=None) -> list[str]:

@@ -20,9 +20,9 @@ pytest.importorskip("starlette", reason="the web extra: pip install -e '.[web]'"
 
 from starlette.testclient import TestClient
 
-from zeroplay.agents import make_agent
-from zeroplay.commands.analyze import analyze_line
 from zeroplay.games import get_game
+from zeroplay.play.agents import make_agent
+from zeroplay.play.analysis import analyze_line
 from zeroplay.web.app import MAX_BODY_BYTES, create_app
 from zeroplay.web.engine import Limits
 

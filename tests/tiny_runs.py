@@ -1,14 +1,14 @@
 """The smallest self-play run configuration the run-folder tests share: tic-tac-toe, a
 one-block network, a few games and steps an iteration, held-out games and gating on."""
 
-from zeroplay.network import NetworkConfig
-from zeroplay.runconfig import (
+from zeroplay.learn.config import (
     EvaluationConfig,
     GatingConfig,
     RunConfig,
     SelfPlayConfig,
     TrainingConfig,
 )
+from zeroplay.net.network import NetworkConfig
 
 TINY = RunConfig(
     game="tictactoe",

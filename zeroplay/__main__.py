@@ -2,6 +2,6 @@
 
 import sys
 
-from zeroplay.cli import main
+from zeroplay.cli.main import main
 
 sys.exit(main())

@@ -17,11 +17,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from zeroplay.agents import Agent, make_agent
-from zeroplay.arena import MatchResult
-from zeroplay.arena import play_match as _play_match
 from zeroplay.games import Game, get_game
-from zeroplay.runconfig import RunConfig, from_toml
+from zeroplay.learn.config import RunConfig, from_toml
+from zeroplay.play.agents import Agent, make_agent
+from zeroplay.play.arena import MatchResult
+from zeroplay.play.arena import play_match as _play_match
 
 
 def load_game(name: str) -> Game:
@@ -42,7 +42,7 @@ def load_agent(spec: str | None, game: str | Game, *, seed: int | None = None,
 def analyse(agent: Agent, moves: str = "") -> dict:
     """The agent's analysis of the position after ``moves`` (e.g. ``"4453"``): the record
     ``zeroplay analyze`` prints for that line (``error`` set for a bad sequence)."""
-    from zeroplay.commands.analyze import analyze_line
+    from zeroplay.play.analysis import analyze_line
 
     return analyze_line(agent.game, agent, moves)
 

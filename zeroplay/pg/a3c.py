@@ -20,10 +20,9 @@ import numpy as np
 import torch
 import torch.multiprocessing as mp
 
-from zeroplay.actors import ActorDeaths, crash_point
-from zeroplay.errors import UserError
 from zeroplay.games import Game, get_game
-from zeroplay.network import PolicyValueNet
+from zeroplay.learn.actors import ActorDeaths, crash_point
+from zeroplay.net.network import PolicyValueNet
 from zeroplay.pg import losses
 from zeroplay.pg.algorithms import (
     BatchTensors,
@@ -33,7 +32,8 @@ from zeroplay.pg.algorithms import (
 )
 from zeroplay.pg.config import PGConfig
 from zeroplay.pg.rollouts import play_against_pool, policy_and_value
-from zeroplay.threads import prepare_child_processes
+from zeroplay.util.errors import UserError
+from zeroplay.util.threads import prepare_child_processes
 
 GRADIENT_TIMEOUT = 600.0  # seconds the learner waits for an actor before giving up
 POLL_SECONDS = 1.0  # how often a waiting learner looks for dead actors
@@ -86,7 +86,7 @@ class A3CActors:
     """The actor processes of a run, and the learner's side of their gradient queue.
 
     An actor that dies (a crash, kill -9) is replaced as the self-play actors are
-    (``zeroplay.actors``): its gradient in progress is lost, and a run whose actors keep
+    (``zeroplay.learn.actors``): its gradient in progress is lost, and a run whose actors keep
     dying before sending anything stops with an error."""
 
     def __init__(self, game: Game, config: PGConfig, net: PolicyValueNet, iteration: int):

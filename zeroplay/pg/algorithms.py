@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from zeroplay.network import PolicyValueNet, masked_log_softmax
+from zeroplay.net.network import PolicyValueNet, masked_log_softmax
 from zeroplay.pg import losses
 from zeroplay.pg.config import PGConfig
 from zeroplay.pg.rollouts import Trajectories

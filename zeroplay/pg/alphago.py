@@ -7,7 +7,7 @@ let the network memorise results. Here the two-headed network's value head is re
 (Adam on mean squared error against the result from the side to move) with the rest of the
 network frozen, so the policy the RL stage trained stays exactly as it was. The checkpoint
 then serves the search the paper describes: the policy as the prior, the value mixed with
-random playouts (``--rollout-weight``, ``zeroplay.evaluators.MixedEvaluator``). AlphaGo's
+random playouts (``--rollout-weight``, ``zeroplay.search.evaluators.MixedEvaluator``). AlphaGo's
 supervised stage (a policy learnt from expert games) has no counterpart: there are no expert
 games here, and the RL policy starts from a random network.
 """
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from zeroplay.games import Game
-from zeroplay.network import PolicyValueNet
+from zeroplay.net.network import PolicyValueNet
 from zeroplay.pg import losses
 from zeroplay.pg.algorithms import value_parameters
 from zeroplay.pg.config import PGConfig

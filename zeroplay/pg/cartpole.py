@@ -19,10 +19,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from zeroplay.config import SettingError, check_ranges, setting
-from zeroplay.errors import UserError
 from zeroplay.pg import losses
 from zeroplay.pg.config import BASELINES, PGConfigError, typed
+from zeroplay.util.errors import UserError
+from zeroplay.util.settings import SettingError, check_ranges, setting
 
 TARGET_STEPS = 200
 

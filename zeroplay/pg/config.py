@@ -1,5 +1,5 @@
 """The configuration of a policy-gradient run: typed dataclasses with checked ranges, stored
-as TOML in the run folder (``config.toml``), like ``zeroplay.runconfig`` for self-play."""
+as TOML in the run folder (``config.toml``), like ``zeroplay.learn.config`` for self-play."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from zeroplay.config import SettingError, check_ranges, setting
-from zeroplay.errors import UserError
-from zeroplay.network import NetworkConfig
-from zeroplay.runconfig import ConfigError, apply_sections, typed_settings
+from zeroplay.learn.config import ConfigError, apply_sections, typed_settings
+from zeroplay.net.network import NetworkConfig
+from zeroplay.util.errors import UserError
+from zeroplay.util.settings import SettingError, check_ranges, setting
 
 ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
 BASELINES = ("none", "value")

@@ -9,12 +9,12 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from zeroplay.agents import Agent, Analysis, PerfectAgent, RandomAgent
-from zeroplay.arena import play_match
 from zeroplay.games import Game
-from zeroplay.network import NetworkEvaluator, PolicyValueNet
+from zeroplay.net.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.pg.config import EvaluationConfig
 from zeroplay.pg.rollouts import encode_all, policy_and_value
+from zeroplay.play.agents import Agent, Analysis, PerfectAgent, RandomAgent
+from zeroplay.play.arena import play_match
 
 PERFECT_GAMES = ("tictactoe",)  # games whose perfect agent answers at once
 
@@ -59,7 +59,7 @@ class PolicyEvaluation:
 
     def positions(self):
         if self._positions is None:
-            from zeroplay.evaluation import PositionFileError, load_positions
+            from zeroplay.evaluate.mistakes import PositionFileError, load_positions
 
             try:  # tic-tac-toe's 4,520 solved positions; Connect Four's shipped 300
                 self._positions = load_positions(self.game)
@@ -83,7 +83,7 @@ class PolicyEvaluation:
                                           c.perfect_games, self.seed)
         positions = self.positions()
         if positions is not None:
-            from zeroplay.evaluation import raw_network_mistake_rate
+            from zeroplay.evaluate.mistakes import raw_network_mistake_rate
 
             truth = raw_network_mistake_rate(NetworkEvaluator(net, precision="float32"),
                                              self.game, positions)

@@ -2,7 +2,7 @@
 arrays (no network, no game), so each can be checked against a hand-computed case.
 
 Conventions: ``log_probs`` are per-action log-probabilities ``(n, actions)`` with illegal
-actions masked out (``zeroplay.network.masked_log_softmax``); ``taken`` the log-probability
+actions masked out (``zeroplay.net.network.masked_log_softmax``); ``taken`` the log-probability
 of the action played ``(n,)``. Every loss is to be minimised.
 """
 

@@ -16,7 +16,7 @@ import torch
 
 from zeroplay.games import Game
 from zeroplay.games.base import PLY
-from zeroplay.network import PolicyValueNet, masked_log_softmax
+from zeroplay.net.network import PolicyValueNet, masked_log_softmax
 
 
 @dataclass

@@ -1,5 +1,5 @@
 """A policy-gradient run in a folder, with the run folder of ``zeroplay selfplay``
-(``zeroplay.runfolder``): resumable, one command at a time, every file written to a
+(``zeroplay.learn.runfolder``): resumable, one command at a time, every file written to a
 temporary name and renamed, Ctrl-C deferred while a save's files are written, and
 ``state.json`` the single commit point.
 
@@ -34,16 +34,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from zeroplay import runfolder
-from zeroplay.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
 from zeroplay.games import Game, get_game
-from zeroplay.network import PolicyValueNet
+from zeroplay.learn import runfolder
+from zeroplay.learn.runfolder import RunFolderError, reached
+from zeroplay.net.checkpoint import load_checkpoint, save_checkpoint
+from zeroplay.net.network import PolicyValueNet
 from zeroplay.pg import algorithms
 from zeroplay.pg.config import PGConfig, apply_settings, default_config, from_toml, to_toml
 from zeroplay.pg.config import validate as validate_config
 from zeroplay.pg.evaluation import PolicyEvaluation, strength_key
 from zeroplay.pg.rollouts import play_against_pool
-from zeroplay.runfolder import RunFolderError, reached
+from zeroplay.util.files import atomic_write_bytes
 
 
 class PGRunError(RunFolderError):
@@ -80,7 +81,7 @@ class PGRun:
         """Resume the run in ``folder`` or start one there with ``algo``'s defaults under
         ``settings`` (TOML-shaped). A resumed run keeps its recorded configuration: settings
         that give another are refused, or with ``override_config`` applied and recorded
-        (``zeroplay.runfolder.check_resumed_config``)."""
+        (``zeroplay.learn.runfolder.check_resumed_config``)."""
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise PGRunError(f"{folder} is a file, not a run folder")
@@ -212,7 +213,7 @@ class PGRun:
         """The learner, optimiser and best network under this save's own names (no committed
         file is overwritten), the metrics, then state.json naming them: the commit. A crash
         before it leaves the last save as it was; after it, the resumed run redoes what
-        follows (``_after_commit``). Test hooks (``zeroplay.runfolder.reached``):
+        follows (``_after_commit``). Test hooks (``zeroplay.learn.runfolder.reached``):
         saving:network / saving / best / optimizer / metrics / state / publish / cleanup."""
         iteration = record["iteration"]
         key = strength_key(record["evaluation"])

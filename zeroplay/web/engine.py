@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.agents import Agent, AgentSpecError, Analysis, PerfectAgent, make_agent
-from zeroplay.commands.analyze import analyze_line
-from zeroplay.errors import UserError
 from zeroplay.games import Game, IllegalMoveError, get_game
 from zeroplay.games.registry import GAME_MODULES
+from zeroplay.play.agents import Agent, AgentSpecError, Analysis, PerfectAgent, make_agent
+from zeroplay.play.analysis import analyze_line
+from zeroplay.util.errors import UserError
 
 
 class RequestError(UserError):

@@ -1,0 +1,97 @@
+"""``zeroplay eval AGENT --game G``: the agent's mistake rate against perfect play."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import textwrap
+
+from tqdm import tqdm
+
+from zeroplay.cli.options import agent_from_args
+from zeroplay.evaluate.mistakes import (
+    STAGES,
+    Evaluation,
+    MistakeCount,
+    PositionRangeError,
+    PositionSet,
+    evaluate_agent,
+    load_positions,
+    range_positions,
+    stage_description,
+)
+from zeroplay.games import Game, get_game
+
+
+def positions_for(game: Game, args: argparse.Namespace) -> PositionSet:
+    """The position set ``--positions`` with ``--skip`` and ``--limit``, or ``--range``,
+    select."""
+    skip, limit, named = args.skip, args.limit, args.range
+    if named is not None and (skip or limit):
+        raise PositionRangeError(f"--range {named} picks its own positions: drop --skip and "
+                                 "--limit")
+    if named is not None:
+        return range_positions(game, named, args.positions)
+    positions = load_positions(game, args.positions)
+    return positions.window(skip, limit) if skip or limit else positions
+
+
+def evaluate(spec: str, game: Game, positions: PositionSet, args: argparse.Namespace,
+             label: str = "") -> Evaluation:
+    """Build the agent ``spec`` names and evaluate it, with a progress bar on stderr."""
+    agent = agent_from_args(spec, game, args, args.seed)
+    with tqdm(total=len(positions), desc=label or agent.name, unit="pos", file=sys.stderr,
+              disable=None, leave=False) as bar:
+        return evaluate_agent(agent, positions, progress=bar.update)
+
+
+def _percent(rate: float | None, interval: tuple[float, float] | None) -> str:
+    if rate is None or interval is None:
+        return "-"
+    return f"{100 * rate:.1f}% ({100 * interval[0]:.1f}-{100 * interval[1]:.1f})"
+
+
+def format_table(evaluation: Evaluation) -> str:
+    """The stage table (and one row per label file when there are several)."""
+    positions = evaluation.positions
+    game = positions.game
+    rows: list[tuple[str, MistakeCount]] = [(s, evaluation.stages[s]) for s in STAGES]
+    rows.append(("overall", evaluation.overall))
+    if len(positions.set_names) > 1:
+        rows += [(name, count) for name, count in evaluation.sets.items()]
+    fallback = evaluation.fallback_count
+    if fallback is not None:
+        rows.append(("fallback", fallback))
+    width = max(8, *(len(name) for name, _ in rows))
+    header = (f"{'':{width}}  {'positions':>9}  {'mistake-possible':>16}  {'mistakes':>8}  "
+              f"{'rate of all positions':>22}  {'rate of mistake-possible':>24}")
+    lines = [f"{evaluation.agent} on {game.name}: {len(positions)} positions "
+             f"({positions.description}), {evaluation.seconds:.1f} s", header]
+    for index, (name, count) in enumerate(rows):
+        if index == len(STAGES) + 1 and len(positions.set_names) > 1:
+            lines.append("by set")
+        lines.append(
+            f"{name:{width}}  {count.positions:>9}  {count.mistake_possible:>16}  "
+            f"{count.mistakes:>8}  {_percent(count.mistake_rate, count.interval):>22}  "
+            f"{_percent(count.mistake_rate_possible, count.interval_possible):>24}")
+    lines += textwrap.wrap(
+        "A mistake: a move that loses the best game-theoretic outcome (win > draw > loss). "
+        "Rates: mistakes / all positions, and mistakes / mistake-possible positions (where "
+        "some legal move loses the outcome); Wilson 95% intervals in brackets. "
+        f"Stages: {stage_description(game)}." + (
+            " fallback: the positions where the solver ran out of time (--time) and the "
+            "fallback agent moved; they are left out of the rows above, which count the "
+            "solver's moves only." if fallback is not None else ""), 100)
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    game = get_game(args.game)
+    positions = positions_for(game, args)
+    evaluation = evaluate(args.agent, game, positions, args)
+    if args.json:
+        print(json.dumps(evaluation.as_dict()))
+    else:
+        print(format_table(evaluation))
+    return 0

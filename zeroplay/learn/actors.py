@@ -1,0 +1,666 @@
+"""Self-play actors: who plays a run's games, and where.
+
+The learner (``zeroplay.learn.run.Run``) owns the replay buffer, training, gating and the run
+folder. It orders each iteration's games from its actors (``plan``), naming the network
+they are to be played with, and takes them when it needs them (``collect``). The actors:
+
+* ``InProcessActors``: the learner's own process plays the games between training phases:
+  self-play and training alternate (the default; what the tests use).
+* ``ProcessActors``: N local processes, each with its own copy of the network, playing while
+  the learner trains (``zeroplay selfplay --workers N``).
+* ``RayActors`` (``zeroplay.learn.ray_actors``): the same as Ray actors, on this machine or on a
+  cluster (``--ray [ADDRESS]``).
+
+Remote actors play an iteration's games as a fixed list of batches, each with its own seed
+and the network the learner named for that iteration, and a batch is delivered only when all
+its games have ended. Which actor plays a batch, and when, changes nothing in it, so a run is
+the same for a seed whatever the timing: the learner trains on exactly the batches of its
+iteration. An actor that dies, hangs past its deadline or sends something that is not a
+batch is killed and replaced, and its batch is played again from its seed (never lost,
+never counted twice).
+"""
+
+from __future__ import annotations
+
+import bisect
+import contextlib
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from multiprocessing.connection import Connection, wait
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from zeroplay.games import get_game
+from zeroplay.learn.config import SelfPlayConfig
+from zeroplay.learn.selfplay import Samples, SelfPlayStats, play_games
+from zeroplay.net.checkpoint import load_checkpoint
+from zeroplay.net.network import NetworkEvaluator, PolicyValueNet
+from zeroplay.util.errors import UserError
+from zeroplay.util.threads import prepare_child_processes
+
+
+class ActorError(UserError):
+    """Actors that cannot start or keep dying (reported in one line)."""
+
+
+# Test hook, "SLOT:BATCH": the actor in that slot dies as under kill -9 once the first game
+# of that batch has ended (its finished games are then half a batch: never delivered).
+ACTOR_CRASH_AT_ENV = "ZEROPLAY_ACTOR_CRASH_AT"
+# Test hook, "SLOT:START:BATCH:KIND[,...]": instead of that batch, local actor START of that
+# slot (0: the first) sends bytes that do not unpickle ("bytes") or a message that is not a
+# batch ("type").
+ACTOR_GARBLE_AT_ENV = "ZEROPLAY_ACTOR_GARBLE_AT"
+# Test hook, "actor:SECONDS" (every local actor sleeps that long before each batch) or
+# "learner:SECONDS" (the learner, before it waits for an iteration's games): determinism
+# tests choose who is the bottleneck with it.
+ACTOR_DELAY_ENV = "ZEROPLAY_ACTOR_DELAY"
+# Replacements of actors that never delivered anything, in a row, before the run gives up.
+MAX_FRUITLESS_STARTS = 3
+# Without --actor-timeout, a batch's deadline is DEADLINE_FACTOR times the slowest batch
+# seen so far, at least MIN_DEADLINE_SECONDS; an actor's first batch gets STARTUP_SECONDS
+# more (a process start, torch's import, the search's compilation). Each time a batch's
+# actor is killed for missing it, its next deadline doubles, so a batch that is slow but
+# alive is not killed for ever.
+DEADLINE_FACTOR = 5.0
+MIN_DEADLINE_SECONDS = 60.0
+STARTUP_SECONDS = 120.0
+
+
+@dataclass(frozen=True)
+class ActorSettings:
+    """Where self-play runs: the command line's ``--workers``, ``--ray`` and ``--actor-*``."""
+
+    workers: int = 0  # actors (0: self-play in the learner's process)
+    ray: str | None = None  # None: local processes; "": a new local Ray; else its address
+    device: str = "cpu"  # the actors' torch device
+    games: int = 0  # games an actor plays in one batch (0: the iteration's, shared out)
+    threads: int = 1  # torch threads in each actor
+    cpus: float = 1.0  # Ray: CPUs reserved for each actor
+    gpus: float = 0.0  # Ray: GPUs reserved for each actor
+    timeout: float = 0.0  # seconds a batch may take before its actor is presumed hung (0: auto)
+
+    @property
+    def remote(self) -> bool:
+        return self.workers > 0 or self.ray is not None
+
+
+@dataclass(frozen=True)
+class Batch:
+    """One batch of an iteration's games: its seed and network are fixed when the learner
+    plans the iteration, whoever plays it and however often."""
+
+    iteration: int
+    index: int
+    generation: int
+    seed: int
+
+    @property
+    def key(self) -> tuple[int, int]:
+        return (self.iteration, self.index)
+
+
+@dataclass
+class Delivery:
+    """One batch of whole games from one actor."""
+
+    actor: int  # the actor's slot
+    generation: int  # the network that played them
+    samples: Samples
+    stats: SelfPlayStats
+    iteration: int = 0  # the batch's iteration and index in it (remote actors)
+    index: int = 0
+
+
+@dataclass
+class ActorEvent:
+    """An actor that died (or was killed: hung, garbled) and whether its slot was filled."""
+
+    actor: int
+    exitcode: int | None
+    replaced: bool
+    reason: str | None = None  # remote self-play actors: exited, silent, garbled, lost
+
+    def as_dict(self) -> dict:
+        event = {"actor": self.actor, "exitcode": self.exitcode, "replaced": self.replaced}
+        return event if self.reason is None else {**event, "reason": self.reason}
+
+
+def batch_seed(run_seed: int, iteration: int, index: int) -> int:
+    """The seed of batch ``index`` of ``iteration``. (The sequence is the one that actor
+    ``index``'s batch ``iteration - 1`` drew when actors played freely, so a run whose
+    actors each delivered one batch an iteration plays the same games as then.)"""
+    sequence = np.random.SeedSequence([run_seed, index, 0, iteration - 1])
+    return int(sequence.generate_state(1)[0])
+
+
+def crash_point(slot: int, start: int, batch: int):
+    """The test hook's callback for this batch of the slot's first actor, or None (also
+    used by A3C's actors)."""
+    if start or os.environ.get(ACTOR_CRASH_AT_ENV) != f"{slot}:{batch}":
+        return None
+    return lambda: os._exit(137)  # no cleanup, no flush: what kill -9 leaves
+
+
+def _garble_point(slot: int, start: int, batch: int) -> str | None:
+    for spec in filter(None, os.environ.get(ACTOR_GARBLE_AT_ENV, "").split(",")):
+        where, _, kind = spec.rpartition(":")
+        if where == f"{slot}:{start}:{batch}":
+            return kind
+    return None
+
+
+def _delay(role: str) -> float:
+    spec = os.environ.get(ACTOR_DELAY_ENV, "")
+    who, _, seconds = spec.partition(":")
+    return float(seconds) if who == role else 0.0
+
+
+class SelfPlayWorker:
+    """What every actor runs: a network copy and the batched self-play, one batch a call."""
+
+    def __init__(self, game_name: str, selfplay: SelfPlayConfig, games: int, device: str,
+                 precision: str, threads: int):
+        torch.set_num_threads(threads)
+        self.game = get_game(game_name)
+        self.config = replace(selfplay, games_per_iteration=games)
+        self.device = torch.device(device)
+        self.precision = precision
+        self.generation: int | None = None
+        self.net: PolicyValueNet | None = None
+
+    def set_network(self, generation: int, checkpoint) -> None:
+        """Load a generation (a path, or a checkpoint's bytes), unless it is the one held."""
+        if generation == self.generation:
+            return
+        self.net, _ = load_checkpoint(checkpoint, self.game, self.device)
+        self.generation = generation
+
+    def play(self, seed: int, on_game_end=None) -> tuple[int, Samples, SelfPlayStats]:
+        evaluator = NetworkEvaluator(self.net, self.device, self.precision)
+        samples, stats = play_games(self.game, evaluator, self.config, seed,
+                                    on_game_end=on_game_end)
+        return self.generation, samples, stats
+
+
+def merge_deliveries(game, deliveries: list[Delivery], seconds: float
+                     ) -> tuple[Samples, SelfPlayStats]:
+    """One iteration's samples from several batches (game numbers made distinct, so that
+    held-out games stay whole) and their summed statistics over ``seconds`` of waiting."""
+    parts, offset = [], 0
+    for delivery in deliveries:
+        samples = delivery.samples
+        parts.append(replace(samples, game=samples.game + offset))
+        offset += delivery.stats.games
+    samples = Samples.concat(parts) if parts else Samples.empty(game)
+    totals = {name: sum(getattr(d.stats, name) for d in deliveries)
+              for name in SelfPlayStats.__dataclass_fields__ if name != "seconds"}
+    return samples, SelfPlayStats(seconds=seconds, **totals)
+
+
+def actor_summary(deliveries: list[Delivery], iteration: int) -> list[dict]:
+    """Per actor: games, positions, its own positions a second, and how many generations
+    behind the learner its network was."""
+    rows: dict[int, dict] = {}
+    for d in deliveries:
+        row = rows.setdefault(d.actor, {"actor": d.actor, "games": 0, "positions": 0,
+                                        "seconds": 0.0, "lag": 0})
+        row["games"] += d.stats.games
+        row["positions"] += d.stats.positions
+        row["seconds"] += d.stats.seconds
+        row["lag"] = max(row["lag"], iteration - 1 - d.generation)
+    for row in rows.values():
+        row["positions_per_second"] = row["positions"] / max(row["seconds"], 1e-9)
+    return [rows[slot] for slot in sorted(rows)]
+
+
+class InProcessActors:
+    """Self-play in the learner's process: an iteration's games are played when it asks for
+    them, with the network planned for it (self-play and training alternate)."""
+
+    remote = False
+    lag = 0  # iteration k's games are played with the best network after iteration k - 1
+
+    def __init__(self, game_name: str, selfplay: SelfPlayConfig, device: torch.device,
+                 precision: str):
+        self.worker = SelfPlayWorker(game_name, selfplay, selfplay.games_per_iteration,
+                                     str(device), precision, threads=torch.get_num_threads())
+
+    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
+        self.worker.set_network(generation, checkpoint)
+
+    def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
+        generation, samples, stats = self.worker.play(seed, on_game_end)
+        return [Delivery(0, generation, samples, stats, iteration)]
+
+    def take_events(self) -> list[ActorEvent]:
+        return []
+
+    def close(self) -> None:
+        pass
+
+
+class ActorDeaths:
+    """The record of actors' deaths and replacements, and the rule for giving up: three
+    deaths in a row of actors that had delivered nothing (also A3C's, which deliver
+    gradients)."""
+
+    def __init__(self, delivery: str = "a game"):
+        self.delivery = delivery
+        self.events: list[ActorEvent] = []
+        self.error: str | None = None
+        self.fruitless = 0  # starts in a row that died before delivering anything
+        self.lock = threading.Lock()
+
+    def died(self, slot: int, exitcode: int | None, delivered: bool,
+             reason: str | None = None) -> bool:
+        """Record a death; True when the slot may be filled again."""
+        with self.lock:
+            self.fruitless = 0 if delivered else self.fruitless + 1
+            replace_it = self.fruitless < MAX_FRUITLESS_STARTS
+            if not replace_it and self.error is None:
+                self.error = (f"actors keep dying before delivering {self.delivery} (actor "
+                              f"{slot}, exit code {exitcode}); see their messages above")
+            self.events.append(ActorEvent(slot, exitcode, replace_it, reason))
+            return replace_it
+
+    def take_events(self) -> list[ActorEvent]:
+        with self.lock:
+            events, self.events = self.events, []
+        return events
+
+
+class _Collector(ActorDeaths):
+    """The learner's side of remote actors: the batches planned and not yet played (in
+    order), those delivered, and the record of deaths and replacements. Batches are keyed by
+    (iteration, index): a second delivery of one, or one of an iteration already taken, is
+    dropped."""
+
+    def __init__(self, batch_games: int, batches: int, run_seed: int, timeout: float = 0.0):
+        super().__init__()
+        self.batch_games = batch_games  # games in a batch
+        self.batches = batches  # batches in an iteration
+        self.run_seed = run_seed
+        self.timeout = timeout  # a fixed deadline for every batch (0: from the batches seen)
+        self.changed = threading.Condition(self.lock)
+        self.todo: list[Batch] = []  # sorted by key: the oldest iteration's first
+        self.planned: dict[int, int] = {}  # iteration -> its network, until collected
+        self.collected: set[int] = set()
+        self.done: dict[tuple[int, int], Delivery] = {}
+        self.misses: dict[tuple[int, int], int] = {}  # deadlines a batch's actors missed
+        self.slowest = 0.0  # seconds, dispatch to delivery, of the slowest batch so far
+
+    def plan(self, iteration: int, generation: int) -> bool:
+        """Order an iteration's batches, played with ``generation`` (False: already done)."""
+        with self.changed:
+            if iteration in self.planned or iteration in self.collected:
+                return False
+            self.planned[iteration] = generation
+            for index in range(self.batches):
+                bisect.insort(self.todo, Batch(iteration, index, generation,
+                                               batch_seed(self.run_seed, iteration, index)),
+                              key=lambda batch: batch.key)
+            self.changed.notify_all()
+            return True
+
+    def take(self) -> Batch | None:
+        """The next batch to play, if any."""
+        with self.lock:
+            return self.todo.pop(0) if self.todo else None
+
+    def give_back(self, batch: Batch, missed_deadline: bool) -> None:
+        """A batch whose actor is gone: to be played again (first, in key order)."""
+        with self.lock:
+            if batch.key in self.done or batch.iteration not in self.planned:
+                return
+            if missed_deadline:
+                self.misses[batch.key] = self.misses.get(batch.key, 0) + 1
+            bisect.insort(self.todo, batch, key=lambda b: b.key)
+
+    def deadline(self, batch: Batch, fresh: bool) -> float:
+        """Seconds the actor given ``batch`` may take (``fresh``: its first batch)."""
+        with self.lock:
+            base = self.timeout or max(MIN_DEADLINE_SECONDS, DEADLINE_FACTOR * self.slowest)
+            return (base + (STARTUP_SECONDS if fresh else 0.0)) * 2 ** self.misses.get(
+                batch.key, 0)
+
+    def deliver(self, batch: Batch, delivery: Delivery, seconds: float) -> bool:
+        """Keep a played batch (False: it was not wanted, being had already)."""
+        with self.changed:
+            self.slowest = max(self.slowest, seconds)
+            if batch.key in self.done or batch.iteration not in self.planned:
+                return False
+            self.done[batch.key] = replace(delivery, iteration=batch.iteration,
+                                           index=batch.index)
+            self.changed.notify_all()
+            return True
+
+    def fail(self, message: str) -> None:
+        with self.changed:
+            self.error = self.error or message
+            self.changed.notify_all()
+
+    def generations(self) -> set[int]:
+        """The networks of the iterations planned and not yet collected."""
+        with self.lock:
+            return set(self.planned.values())
+
+    def collect(self, iteration: int, on_game_end=None) -> list[Delivery]:
+        """Exactly the iteration's batches, in order, waiting for them."""
+        keys = [(iteration, index) for index in range(self.batches)]
+        counted: set[tuple[int, int]] = set()
+        while True:
+            with self.changed:
+                if self.error:
+                    raise ActorError(self.error)
+                if iteration not in self.planned:
+                    raise ActorError(f"iteration {iteration}'s games were never ordered")
+                arrived = [key for key in keys if key in self.done and key not in counted]
+                if not arrived and len(counted) < len(keys):
+                    self.changed.wait(timeout=0.25)
+                    continue
+                if len(counted) + len(arrived) == len(keys):
+                    deliveries = [self.done.pop(key) for key in keys]
+                    del self.planned[iteration]
+                    self.collected.add(iteration)
+                    self.todo = [b for b in self.todo if b.iteration != iteration]
+                    for key in keys:
+                        self.misses.pop(key, None)
+                else:
+                    deliveries = None
+            if on_game_end:  # outside the lock: a progress bar
+                for _ in range(len(arrived) * self.batch_games):
+                    on_game_end()
+            counted.update(arrived)
+            if deliveries is not None:
+                return deliveries
+
+
+class RemoteActors:
+    """What local processes and Ray actors share: the plan of batches and their deliveries,
+    kept in the background, and the one line that reports each actor lost."""
+
+    remote = True
+    # Iteration k's games are played with the best network after iteration k - 2, so that
+    # the actors play them while the learner trains iteration k - 1 (the overlap), and
+    # deterministically (the learner knows that network before it orders the games).
+    lag = 1
+
+    def __init__(self, settings: ActorSettings, selfplay: SelfPlayConfig, count: int,
+                 run_seed: int):
+        self.settings = settings
+        self.run_seed = run_seed
+        # games in one batch: by default the iteration's, shared out among the actors
+        self.games = settings.games or -(-selfplay.games_per_iteration // count)
+        batches = -(-selfplay.games_per_iteration // self.games)
+        self.collector = _Collector(self.games, batches, run_seed, settings.timeout)
+        self.starts: dict[int, int] = {}  # actors started in each slot so far
+        self.lock = threading.RLock()
+        self.closing = threading.Event()
+
+    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
+        """Order ``iteration``'s games, played with ``generation`` (whose checkpoint it is);
+        again for an iteration already ordered: nothing."""
+        with self.lock:
+            self._hold_network(generation, checkpoint)
+            if self.collector.plan(iteration, generation):
+                self._assign()
+
+    def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
+        """The games of an iteration ordered before (``seed`` is the in-process actors':
+        remote ones play each batch with its own)."""
+        time.sleep(_delay("learner"))
+        deliveries = self.collector.collect(iteration, on_game_end)
+        with self.lock:
+            self._drop_networks(self.collector.generations())
+        return deliveries
+
+    def take_events(self) -> list[ActorEvent]:
+        return self.collector.take_events()
+
+    def _lost(self, slot: int, exitcode: int | None, delivered: bool, reason: str,
+              why: str) -> bool:
+        """Record an actor lost and say so in one line; True when it is to be replaced."""
+        replaced = self.collector.died(slot, exitcode, delivered, reason)
+        tqdm.write(f"zeroplay: actor {slot} {why}; "
+                   + ("replaced, its batch to be played again" if replaced else "not replaced"),
+                   file=sys.stderr)
+        return replaced
+
+    # What the backends do: hold a generation's network, let go of those no longer
+    # planned, and give the next batches to idle actors (called with the lock held).
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        raise NotImplementedError
+
+    def _drop_networks(self, keep: set[int]) -> None:
+        raise NotImplementedError
+
+    def _assign(self) -> None:
+        """Give each idle actor the next batch of the plan, with its deadline (under the
+        lock; ``self.actors`` is the back-end's)."""
+        for actor in self.actors.values():
+            if actor.batch is not None:
+                continue
+            batch = self.collector.take()
+            if batch is None:
+                return
+            now = time.monotonic()
+            actor.batch, actor.sent = batch, now
+            actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
+            self._send(actor, batch)
+
+    def _send(self, actor, batch) -> None:
+        """Hand ``batch`` to ``actor`` (the back-end's way)."""
+        raise NotImplementedError
+
+
+def _actor_process(conn: Connection, slot: int, start: int, game_name: str,
+                   selfplay: SelfPlayConfig, games: int, device: str, precision: str,
+                   threads: int) -> None:
+    """A local actor: play each batch ``conn`` names, with the network it names, and send
+    it back; stop on "stop" or when the learner is gone."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the learner's to handle
+    try:
+        worker = SelfPlayWorker(game_name, selfplay, games, device, precision, threads)
+    except Exception as error:  # a bad device, say: one line for the learner to report
+        conn.send(("error", f"actor {slot} cannot start: {error}"))
+        return
+    played = 0
+    delay = _delay("actor")
+    try:
+        while True:
+            message = conn.recv()
+            if message[0] == "stop":
+                return
+            _, iteration, index, generation, checkpoint, seed = message
+            worker.set_network(generation, checkpoint)
+            time.sleep(delay)
+            garble = _garble_point(slot, start, played)
+            if garble == "bytes":
+                conn.send_bytes(b"\x80\x05not a pickle")
+            elif garble == "type":
+                conn.send(("games", iteration, index, generation, "samples", "stats"))
+            else:
+                generation, samples, stats = worker.play(seed, crash_point(slot, start, played))
+                conn.send(("games", iteration, index, generation, samples, stats))
+            played += 1
+    except (EOFError, BrokenPipeError, ConnectionResetError):
+        return  # the learner has gone
+
+
+@dataclass(eq=False)
+class _LocalActor:
+    slot: int
+    start: int  # how many actors this slot had before
+    process: multiprocessing.Process
+    conn: Connection
+    delivered: bool = False
+    batch: Batch | None = None  # the batch it is playing
+    sent: float = 0.0  # when it was given it (time.monotonic)
+    deadline: float = field(default=math.inf)
+
+
+class ProcessActors(RemoteActors):
+    """``workers`` local actor processes (spawned: a clean torch and numba in each)."""
+
+    def __init__(self, workers: int, game_name: str, selfplay: SelfPlayConfig,
+                 settings: ActorSettings, precision: str, run_seed: int):
+        super().__init__(settings, selfplay, workers, run_seed)
+        self.game = get_game(game_name)
+        self.selfplay = selfplay
+        self.precision = precision
+        self.context = multiprocessing.get_context("spawn")
+        self.checkpoints: dict[int, str] = {}  # generation -> its checkpoint's path
+        prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
+        self.actors: dict[int, _LocalActor] = {}
+        for slot in range(workers):
+            self._start(slot)
+        self.receiver = threading.Thread(target=self._receive, daemon=True,
+                                         name="zeroplay-actors")
+        self.receiver.start()
+
+    def _start(self, slot: int) -> None:
+        start = self.starts.get(slot, 0)
+        self.starts[slot] = start + 1
+        ours, theirs = self.context.Pipe(duplex=True)
+        process = self.context.Process(
+            target=_actor_process, name=f"zeroplay-actor-{slot}", daemon=True,
+            args=(theirs, slot, start, self.game.name, self.selfplay, self.games,
+                  self.settings.device, self.precision, self.settings.threads))
+        process.start()
+        theirs.close()
+        self.actors[slot] = _LocalActor(slot, start, process, ours)
+
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        self.checkpoints[generation] = str(checkpoint)
+
+    def _drop_networks(self, keep: set[int]) -> None:
+        self.checkpoints = {g: path for g, path in self.checkpoints.items() if g in keep}
+
+    def _send(self, actor: _LocalActor, batch) -> None:
+        # One that is dead: its sentinel says so, and its batch goes back then.
+        with contextlib.suppress(OSError):
+            actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
+                             self.checkpoints[batch.generation], batch.seed))
+
+    def _receive(self) -> None:
+        """Take the actors' batches, give them new ones, and replace the dead, the silent
+        and the garbled (a thread)."""
+        while not self.closing.is_set():
+            with self.lock:
+                by_handle = {}
+                for actor in self.actors.values():
+                    by_handle[actor.conn] = actor
+                    by_handle[actor.process.sentinel] = actor
+            ready = wait(list(by_handle), timeout=0.25) if by_handle else []
+            if not by_handle:
+                time.sleep(0.25)
+            for handle in ready:
+                actor = by_handle[handle]
+                if self.actors.get(actor.slot) is not actor:
+                    continue  # replaced already in this round
+                if handle is actor.conn:
+                    self._read(actor)
+                elif not actor.conn.poll():  # exited, with nothing left in its pipe
+                    self._replace(actor, "exited", None)
+            now = time.monotonic()
+            with self.lock:
+                overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
+            for actor in overdue:
+                self._replace(actor, "silent", f"{actor.deadline - actor.sent:.0f} s")
+            with self.lock:
+                if not self.closing.is_set():
+                    self._assign()
+
+    def _read(self, actor: _LocalActor) -> None:
+        try:
+            message = actor.conn.recv()
+        except (EOFError, OSError):
+            self._replace(actor, "exited", None)
+            return
+        except Exception as error:  # bytes that are no pickle: nothing it says is trusted
+            self._replace(actor, "garbled", type(error).__name__)
+            return
+        batch = actor.batch
+        if (isinstance(message, tuple) and len(message) == 6 and message[0] == "games"
+                and batch is not None and message[1:3] == (batch.iteration, batch.index)
+                and isinstance(message[4], Samples) and isinstance(message[5], SelfPlayStats)):
+            _, _, _, generation, samples, stats = message
+            with self.lock:
+                actor.batch, actor.delivered = None, True
+                self.collector.deliver(batch, Delivery(actor.slot, generation, samples, stats),
+                                       time.monotonic() - actor.sent)
+                self._assign()
+        elif (isinstance(message, tuple) and len(message) == 2 and message[0] == "error"
+              and isinstance(message[1], str)):
+            self.collector.fail(message[1])
+        else:
+            self._replace(actor, "garbled", "not a batch of games")
+
+    def _replace(self, actor: _LocalActor, reason: str, detail: str | None) -> None:
+        """Kill an actor (SIGKILL: a stopped process too), give its batch back and start
+        another in its slot, unless the run is ending or actors keep dying."""
+        with self.lock:
+            if self.closing.is_set() or self.actors.get(actor.slot) is not actor:
+                return
+            del self.actors[actor.slot]
+            batch, actor.batch = actor.batch, None
+        actor.process.kill()
+        actor.process.join(timeout=5)
+        actor.conn.close()
+        exitcode = actor.process.exitcode
+        why = {"exited": f"died (exit code {exitcode})",
+               "silent": f"sent nothing by its deadline ({detail}); killed",
+               "garbled": f"sent a garbled message ({detail}); killed"}[reason]
+        with self.lock:
+            if batch is not None:
+                self.collector.give_back(batch, missed_deadline=reason == "silent")
+            if self.closing.is_set():
+                return
+            if self._lost(actor.slot, exitcode, actor.delivered, reason, why):
+                self._start(actor.slot)
+                self._assign()
+
+    def pids(self) -> dict[int, int]:
+        with self.lock:
+            return {slot: actor.process.pid for slot, actor in self.actors.items()}
+
+    def close(self) -> None:
+        """Stop every actor (a batch in progress is dropped)."""
+        self.closing.set()
+        self.receiver.join(timeout=5)
+        with self.lock:
+            actors = list(self.actors.values())
+            self.actors = {}
+        for actor in actors:
+            with contextlib.suppress(OSError):
+                actor.conn.send(("stop",))
+        deadline = time.monotonic() + 2
+        for actor in actors:
+            actor.process.join(timeout=max(0.0, deadline - time.monotonic()))
+            if actor.process.is_alive():
+                actor.process.kill()  # mid-batch (or stopped): its games are not wanted
+                actor.process.join()
+            actor.conn.close()
+
+
+def make_actors(settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
+                device: torch.device, precision: str, run_seed: int):
+    """The actors ``settings`` ask for."""
+    if settings.ray is not None:
+        from zeroplay.learn.ray_actors import RayActors
+
+        return RayActors(settings, game_name, selfplay, precision, run_seed)
+    if settings.workers > 0:
+        return ProcessActors(settings.workers, game_name, selfplay, settings, precision,
+                             run_seed)
+    return InProcessActors(game_name, selfplay, device, precision)

@@ -1,0 +1,188 @@
+"""The replay buffer: the samples of recent iterations, one file each, in a window that grows
+with the data (KataGo's rule), with a held-out slice of recent games for over-fitting checks.
+
+Each iteration's samples are written once, to ``samples/NNNN.npz`` (NNNN: the iteration),
+and never rewritten; the run's ``state.json`` names the iterations the window holds, so a
+file left by an iteration that never committed is ignored (and overwritten when it is
+played again).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from zeroplay.learn.selfplay import Samples
+from zeroplay.util.files import atomic_write_bytes
+
+SAMPLES_FOLDER = "samples"
+
+
+def window_size(positions_seen: int, min_positions: int, exponent: float,
+                scale: float) -> int:
+    """KataGo's replay window for ``positions_seen`` positions generated so far: all of them
+    up to ``min_positions`` (c), then ``c * (1 + scale * ((N / c) ** exponent - 1) /
+    exponent)``, which grows like ``N ** exponent``: old data leaves more slowly as the run
+    goes on, but does leave."""
+    if positions_seen <= min_positions:
+        return positions_seen
+    c = float(min_positions)
+    return int(c * (1.0 + scale * ((positions_seen / c) ** exponent - 1.0) / exponent))
+
+
+def held_out_rows(samples: Samples, every: int) -> np.ndarray:
+    """The rows of every ``every``-th game (by game index; 0: none): whole games, so that no
+    training position shares a game with a held-out one."""
+    if every <= 0:
+        return np.zeros(len(samples), dtype=np.bool_)
+    return samples.game % every == every - 1
+
+
+def write_samples(path: Path, samples: Samples) -> None:
+    def write(handle):
+        np.savez(handle, **{name: getattr(samples, name) for name in Samples.FIELDS})
+    atomic_write_bytes(path, write)
+
+
+def read_samples(path: Path) -> Samples:
+    with np.load(path) as data:
+        return _from_arrays(data)
+
+
+def _from_arrays(data) -> Samples:
+    n = len(data["value"])
+    # Files written before search values / game indices were recorded.
+    search_value = data["search_value"] if "search_value" in data else data["value"]
+    game = data["game"] if "game" in data else np.zeros(n, dtype=np.int32)
+    return Samples(data["planes"], data["legal"], data["policy"], data["value"],
+                   data["ply"], search_value, game)
+
+
+@dataclass
+class Part:
+    """One iteration's samples: those trained on, and its held-out games."""
+
+    iteration: int
+    train: Samples
+    held_out: Samples
+
+    def __len__(self) -> int:
+        return len(self.train) + len(self.held_out)
+
+
+class ReplayBuffer:
+    """The window of recent iterations' samples (oldest first) and their held-out games.
+
+    ``window(positions_seen)`` gives the positions to keep; whole iterations leave, oldest
+    first, while the rest still fill the window (the newest always stays).
+    ``max_iterations`` (0: no limit) also drops iterations older than that many.
+    """
+
+    def __init__(self, min_positions: int, exponent: float = 0.75, scale: float = 0.4,
+                 max_iterations: int = 0, held_out_every: int = 0,
+                 held_out_iterations: int = 4):
+        self.min_positions = min_positions
+        self.exponent = exponent
+        self.scale = scale
+        self.max_iterations = max_iterations
+        self.held_out_every = held_out_every
+        self.held_out_iterations = held_out_iterations
+        self.parts: list[Part] = []
+        self.positions_seen = 0  # every position ever added, evicted or not
+        self._train: Samples | None = None  # the concatenation, rebuilt when parts change
+
+    # ---- contents -----------------------------------------------------------------------
+    def add(self, iteration: int, samples: Samples) -> None:
+        """Add an iteration's samples (its held-out games set aside), then evict."""
+        held = held_out_rows(samples, self.held_out_every)
+        self.parts.append(Part(iteration, samples.select(~held), samples.select(held)))
+        self.positions_seen += len(samples)
+        self._train = None
+        self.evict()
+
+    def window(self) -> int:
+        return window_size(self.positions_seen, self.min_positions, self.exponent, self.scale)
+
+    def evict(self) -> None:
+        limit = self.window()
+        newest = self.parts[-1].iteration if self.parts else 0
+        while len(self.parts) > 1 and (
+            sum(len(p) for p in self.parts[1:]) >= limit
+            or (self.max_iterations and self.parts[0].iteration <= newest - self.max_iterations)
+        ):
+            self.parts.pop(0)
+            self._train = None
+
+    @property
+    def iterations(self) -> list[int]:
+        return [p.iteration for p in self.parts]
+
+    @property
+    def training(self) -> Samples:
+        """Every sample of the window that is not held out."""
+        if self._train is None:
+            self._train = Samples.concat([p.train for p in self.parts])
+        return self._train
+
+    @property
+    def held_out(self) -> Samples | None:
+        """The held-out games of the newest ``held_out_iterations`` iterations (None if
+        none)."""
+        parts = [p.held_out for p in self.parts[-self.held_out_iterations:] if len(p.held_out)]
+        return Samples.concat(parts) if parts else None
+
+    def __len__(self) -> int:
+        return len(self.training)
+
+    # ---- files --------------------------------------------------------------------------
+    @staticmethod
+    def path(folder: Path, iteration: int) -> Path:
+        return Path(folder) / SAMPLES_FOLDER / f"{iteration:04d}.npz"
+
+    def save(self, folder: Path) -> None:
+        """Write the newest iteration's file (over any that an uncommitted try left), and
+        any other without one (a legacy buffer's); older files were written when new."""
+        for part in self.parts:
+            path = self.path(folder, part.iteration)
+            if part is self.parts[-1] or not path.exists():
+                path.parent.mkdir(exist_ok=True)
+                write_samples(path, Samples.concat([part.train, part.held_out]))
+
+    def state(self) -> dict:
+        """What ``state.json`` records of the buffer."""
+        return {"iterations": self.iterations, "positions_seen": self.positions_seen}
+
+    def load(self, folder: Path, state: dict) -> None:
+        """The buffer ``state`` (from ``state.json``) names, read from its files."""
+        self.parts = []
+        for iteration in state["iterations"]:
+            samples = read_samples(self.path(folder, iteration))
+            held = held_out_rows(samples, self.held_out_every)
+            self.parts.append(Part(iteration, samples.select(~held), samples.select(held)))
+        self.positions_seen = int(state["positions_seen"])
+        self._train = None
+
+    def load_legacy(self, path: Path) -> None:
+        """A ``replay.npz`` of the runs before per-iteration files (one file with a
+        ``generation`` column, no held-out games): split into its iterations."""
+        with np.load(path) as data:
+            samples, generation = _from_arrays(data), data["generation"]
+        self.parts = [Part(int(g), samples.select(generation == g),
+                           samples.select(np.zeros(0, dtype=np.int64)))
+                      for g in np.unique(generation)]
+        self.positions_seen = len(samples)
+        self._train = None
+
+    def remove_stale_files(self, folder: Path) -> None:
+        """Delete the sample files of iterations the window no longer holds (after the
+        commit, so that a crash before it still finds every file it names)."""
+        directory = Path(folder) / SAMPLES_FOLDER
+        if not directory.exists():
+            return
+        keep = {self.path(folder, i).name for i in self.iterations}
+        for path in directory.glob("*.npz"):
+            if path.name not in keep and path.stem.isdigit() and int(path.stem) < max(
+                    self.iterations, default=0):
+                path.unlink()

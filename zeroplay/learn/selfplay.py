@@ -1,0 +1,251 @@
+"""Self-play: many games at once through the batched search, recording training targets."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from zeroplay.games import STATE_SIZE, Game
+from zeroplay.games.base import PLY
+from zeroplay.learn.config import SelfPlayConfig
+from zeroplay.search.cache import CachedEvaluator
+from zeroplay.search.config import SearchConfig
+from zeroplay.search.searcher import Searcher
+
+
+@dataclass
+class Samples:
+    """Training targets: input planes, legal masks, search policies, value targets (the
+    outcome), plies, the root search's value (training can mix it into the value target)
+    and the game each sample came from."""
+
+    planes: np.ndarray  # (n, planes, rows, cols) float32
+    legal: np.ndarray  # (n, actions) bool
+    policy: np.ndarray  # (n, actions) float32
+    value: np.ndarray  # (n,) float32: final result from that position's side to move
+    ply: np.ndarray  # (n,) int16
+    search_value: np.ndarray  # (n,) float32: root value (the proven one where solved)
+    game: np.ndarray  # (n,) int32: the game it came from (its index in its iteration)
+
+    FIELDS = ("planes", "legal", "policy", "value", "ply", "search_value", "game")
+
+    def __len__(self) -> int:
+        return len(self.value)
+
+    def select(self, rows: np.ndarray) -> Samples:
+        return Samples(*(getattr(self, f)[rows] for f in Samples.FIELDS))
+
+    @staticmethod
+    def concat(parts: list[Samples]) -> Samples:
+        return Samples(*(np.concatenate([getattr(p, f) for p in parts])
+                         for f in Samples.FIELDS))
+
+    @staticmethod
+    def empty(game: Game) -> Samples:
+        return Samples(np.zeros((0, game.num_planes, *game.board_shape), dtype=np.float32),
+                       np.zeros((0, game.num_actions), dtype=np.bool_),
+                       np.zeros((0, game.num_actions), dtype=np.float32),
+                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int16),
+                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int32))
+
+
+@dataclass
+class SelfPlayStats:
+    games: int
+    positions: int  # recorded as training samples (with playout caps, the full searches)
+    seconds: float
+    inference_seconds: float
+    search_seconds: float  # inside the search, evaluator calls excluded
+    wins_first: int
+    draws: int
+    wins_second: int
+    resignations: int
+    false_resignations: int  # in no-resign games: the side that would have resigned did not lose
+    would_resign: int
+    failed_expansions: int = 0  # leaves the trees had no room for (must stay 0)
+    cache_lookups: int = 0  # leaves asked of the evaluation cache
+    cache_hits: int = 0  # of which answered from it, without a network call
+    evaluator_calls: int = 0  # batches of leaves handed to the evaluator
+    leaves_evaluated: int = 0  # leaves in them (their mean size: the batch the network sees)
+    moves: int = 0  # moves played, recorded or not
+
+    @property
+    def mean_batch(self) -> float:
+        return self.leaves_evaluated / max(1, self.evaluator_calls)
+
+    @property
+    def games_per_second(self) -> float:
+        return self.games / self.seconds
+
+    @property
+    def positions_per_second(self) -> float:
+        return self.positions / self.seconds
+
+
+def search_config(cfg: SelfPlayConfig) -> SearchConfig:
+    return SearchConfig(simulations=cfg.simulations, c_puct=cfg.c_puct,
+                        fpu_value=-cfg.fpu_reduction, fpu_relative=True,
+                        dirichlet_epsilon=cfg.dirichlet_epsilon, search=cfg.search,
+                        max_considered_actions=cfg.max_considered_actions,
+                        gumbel_scale=cfg.gumbel_scale)
+
+
+def game_samples(game: Game, index: int, history: list, winner: int,
+                 before_random: int) -> Samples:
+    """One game's training samples. The value target is the final outcome, except for the
+    first ``before_random`` positions (those before the game's last random move), which
+    take their own search value: a random move's result is not theirs to learn."""
+    planes, legal, policy, players, plies, values = zip(*history, strict=True)
+    outcome = np.array([0.0 if winner == 0 else (1.0 if p == winner else -1.0)
+                        for p in players], dtype=np.float32)
+    search_value = np.array(values, dtype=np.float32)
+    outcome[:before_random] = search_value[:before_random]
+    return Samples(np.stack(planes), np.stack(legal), np.stack(policy), outcome,
+                   np.array(plies, dtype=np.int16), search_value,
+                   np.full(len(outcome), index, dtype=np.int32))
+
+
+def random_opening(game: Game, plies: int, rng: np.random.Generator) -> np.ndarray:
+    """The position after ``plies`` uniformly random moves from the start, none of which
+    ends the game (fewer moves where every move would)."""
+    state = game.initial_state()
+    for _ in range(plies):
+        moves = [a for a in game.legal_actions(state)
+                 if not game.is_terminal(game.apply(state, int(a)))]
+        if not moves:
+            break
+        state = game.apply(state, int(rng.choice(moves)))
+    return state
+
+
+def play_games(
+    game: Game,
+    evaluator,
+    cfg: SelfPlayConfig,
+    seed: int,
+    on_game_end: Callable[[], None] | None = None,
+) -> tuple[Samples, SelfPlayStats]:
+    """Play ``cfg.games_per_iteration`` games of self-play on ``cfg.parallel_games`` game
+    slots searched together (0: every game at once, in lock-step); a slot whose game ends
+    starts the next game at once, so the batch stays full until the last game has begun."""
+    start = time.perf_counter()
+    if cfg.cache_entries > 0:  # valid for this call: the network does not change within it
+        evaluator = CachedEvaluator(evaluator, game, cfg.cache_entries)
+    inference_before = getattr(evaluator, "seconds", 0.0)
+    num_games = cfg.games_per_iteration
+    pool = min(cfg.parallel_games or num_games, num_games)
+    searcher = Searcher(game, evaluator, search_config(cfg), pool, seed=seed)
+    rng = np.random.default_rng(seed)
+    may_resign = rng.random(num_games) >= cfg.no_resign_fraction
+    would_resign_player = [0] * num_games
+    history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float]]] = [
+        [] for _ in range(num_games)
+    ]
+    winners: list[int | None] = [None] * num_games
+    resigned = [False] * num_games
+    before_random = [0] * num_games
+    moves_played = 0  # positions recorded before the game's last random move
+    states = np.zeros((pool, STATE_SIZE), dtype=np.int64)
+    game_of = np.zeros(pool, dtype=np.int64)  # the game each slot is playing
+    started = 0
+    gumbel = cfg.search == "gumbel"
+
+    def begin(slot: int) -> None:
+        nonlocal started
+        game_of[slot], started = started, started + 1
+        plies = (int(rng.integers(0, cfg.random_opening_moves + 1))
+                 if cfg.random_opening_moves else 0)
+        states[slot] = random_opening(game, plies, rng)
+        searcher.set_root(slot, states[slot])
+
+    def end(slot: int, winner: int | None) -> bool:
+        """Record the result; True when the slot goes on with a new game."""
+        winners[game_of[slot]] = winner
+        if on_game_end:
+            on_game_end()
+        if started < num_games:
+            begin(slot)
+            return True
+        return False
+
+    for slot in range(pool):
+        begin(slot)
+    live = np.arange(pool)
+    noisy_search = cfg.dirichlet_epsilon > 0 and not gumbel  # Gumbel explores by its draw
+    while len(live):
+        full = rng.random(len(live)) < cfg.full_search_fraction  # playout-cap randomisation
+        if noisy_search and searcher.config.reuse_tree:
+            # Noise mixed into a kept root would only steer the few simulations still to
+            # come, and the target would be the unnoised search's: full searches start
+            # afresh (the evaluation cache still answers for the positions seen before).
+            for slot in live[full]:
+                searcher.set_root(slot, states[slot])
+        searcher.search(live, simulations=np.where(full, cfg.simulations,
+                                                   cfg.cheap_simulations),
+                        add_noise=full & noisy_search)
+        temperatures = np.where(states[live, PLY] < cfg.temperature_moves, 1.0, 0.0)
+        step = searcher.step(live, temperatures)
+        moving, actions, still = [], [], []
+        for row, slot in enumerate(live):
+            state, index = states[slot], game_of[slot]
+            player, value = game.to_move(state), float(step.values[row])
+            if full[row]:
+                # Gumbel's policy target is its improved policy (the paper's, and mctx's
+                # action_weights); PUCT's the visit distribution.
+                visits = step.visits[row].astype(np.float32)
+                target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
+                          else visits / visits.sum())
+                exact = searcher.proven_policy(slot) if step.proven[row] else None
+                if exact is not None and cfg.proven_targets:
+                    target = exact.astype(np.float32)
+                history[index].append((game.encode(state), game.legal_mask(state), target,
+                                       player, int(state[PLY]), value))
+            if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
+                if may_resign[index]:
+                    resigned[index] = True
+                    if end(slot, 3 - player):
+                        still.append(slot)
+                    continue
+                if not would_resign_player[index]:
+                    would_resign_player[index] = player
+            action = int(step.actions[row])
+            if cfg.random_move_fraction > 0 and rng.random() < cfg.random_move_fraction:
+                action = int(rng.choice(np.flatnonzero(game.legal_mask(state))))
+                if action != int(step.actions[row]):
+                    # The outcome now tells of the random move, not of the positions before.
+                    before_random[index] = len(history[index])
+            moving.append(slot)
+            actions.append(action)
+        moves_played += len(moving)
+        if moving:
+            next_states, finished = searcher.advance_many(np.array(moving), np.array(actions))
+            for slot, next_state, done in zip(moving, next_states, finished, strict=True):
+                states[slot] = next_state
+                if not done or end(slot, game.winner(next_state)):
+                    still.append(slot)
+        live = np.array(sorted(still), dtype=np.int64)
+    parts = [game_samples(game, index, history[index], winners[index], before_random[index])
+             for index in range(num_games) if history[index]]
+    samples = Samples.concat(parts) if parts else Samples.empty(game)
+    false_resignations = sum(
+        1 for index in range(num_games)
+        if would_resign_player[index] and winners[index] != 3 - would_resign_player[index]
+    )
+    inference = getattr(evaluator, "seconds", 0.0) - inference_before
+    stats = SelfPlayStats(
+        games=num_games, positions=len(samples), seconds=time.perf_counter() - start,
+        inference_seconds=inference, search_seconds=searcher.seconds - inference,
+        wins_first=sum(w == 1 for w in winners), draws=sum(w == 0 for w in winners),
+        wins_second=sum(w == 2 for w in winners), resignations=sum(resigned),
+        false_resignations=false_resignations,
+        would_resign=sum(1 for p in would_resign_player if p),
+        failed_expansions=searcher.failed_expansions,
+        cache_lookups=getattr(evaluator, "lookups", 0),
+        cache_hits=getattr(evaluator, "hits", 0),
+        evaluator_calls=searcher.evaluator_calls,
+        leaves_evaluated=searcher.leaves_evaluated, moves=moves_played,
+    )  # fmt: skip
+    return samples, stats
