@@ -84,7 +84,7 @@ def test_the_search_follows_an_edited_rule(tmp_path):
     again, log = search_visits(tree)
     assert again == visits
     assert "data saved" not in log, log
-    assert any("data loaded" in line and "search.run_compiled" in line
+    assert any("data loaded" in line and "puct.run_compiled" in line
                for line in log.splitlines()), log
     assert cache_files(tree) == files
 
@@ -150,4 +150,4 @@ def test_every_kernel_that_calls_game_rules_follows_their_sources():
         if name in DEPENDENT_MODULES:  # what its kernels are built from is stamped
             built_from = {m for m in imports if m in kernel_modules or m == "zeroplay.games.base"}
             assert built_from <= sources, f"{name} uses {built_from - sources}: stamp them"
-    assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "search.py"}
+    assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "puct.py"}
