@@ -26,7 +26,8 @@ from zeroplay.games.registry import GAME_MODULES
 
 # Modules with cached kernels that call game rules (directly or through each other).
 DEPENDENT_MODULES = ("zeroplay.games.dispatch", "zeroplay.search.rollout", "zeroplay.search.tree",
-                     "zeroplay.search.puct", "zeroplay.search.gumbel")
+                     "zeroplay.search.qtransforms", "zeroplay.search.action_selection",
+                     "zeroplay.search.loop")
 # What those kernels are built from besides the registered games' modules: their own files
 # and what they inline (the state layout, the random numbers).
 SOURCE_MODULES = ("zeroplay.games.base", "zeroplay.games.registry", *DEPENDENT_MODULES,

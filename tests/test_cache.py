@@ -61,10 +61,10 @@ def play_some_moves(game, evaluator, games=4, moves=6, simulations=200, seed=3):
         searcher.set_root(slot, state)
     history = []
     for _ in range(moves):
-        searcher.search(np.arange(games))
-        history.append(np.stack([searcher.visit_counts(s) for s in range(games)]))
+        out = searcher.search(np.arange(games))
+        history.append(out.visits.copy())
         for slot in range(games):
-            action = searcher.choose(slot)
+            action = int(out.action[slot])
             states[slot] = game.apply(states[slot], action)
             searcher.advance(slot, action, states[slot])
     return np.stack(history)

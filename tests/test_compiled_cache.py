@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 # A uniform-evaluator search of the tic-tac-toe opening position (compiled end to end:
-# search.run_compiled): every legal cell gets visits.
+# loop.run_compiled): every legal cell gets visits.
 SEARCH_SCRIPT = """
 import numpy as np
 from zeroplay.games import TICTACTOE
@@ -26,8 +26,7 @@ from zeroplay.search.evaluators import UniformEvaluator
 from zeroplay.search.searcher import Searcher
 searcher = Searcher(TICTACTOE, UniformEvaluator(), SearchConfig(simulations=45))
 searcher.set_root(0, TICTACTOE.initial_state())
-searcher.search(np.arange(1))
-print("visits:", *searcher.visit_counts(0))
+print("visits:", *searcher.search(np.arange(1)).visits[0])
 """
 
 
@@ -84,7 +83,7 @@ def test_the_search_follows_an_edited_rule(tmp_path):
     again, log = search_visits(tree)
     assert again == visits
     assert "data saved" not in log, log
-    assert any("data loaded" in line and "search.run_compiled" in line
+    assert any("data loaded" in line and "loop.run_compiled" in line
                for line in log.splitlines()), log
     assert cache_files(tree) == files
 
@@ -150,4 +149,4 @@ def test_every_kernel_that_calls_game_rules_follows_their_sources():
         if name in DEPENDENT_MODULES:  # what its kernels are built from is stamped
             built_from = {m for m in imports if m in kernel_modules or m == "zeroplay.games.base"}
             assert built_from <= sources, f"{name} uses {built_from - sources}: stamp them"
-    assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "search.py"}
+    assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "loop.py"}

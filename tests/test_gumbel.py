@@ -9,7 +9,8 @@ from evaluators import PerfectTicTacToe
 
 from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.play.perfect import solve_all
-from zeroplay.search import gumbel
+from zeroplay.search import action_selection
+from zeroplay.search.base import SearchOutput
 from zeroplay.search.config import SearchConfig
 from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.search.searcher import Searcher
@@ -48,11 +49,10 @@ def root_child_solved(searcher: Searcher, action: int) -> int | None:
     raise AssertionError(f"no root child for action {action}")
 
 
-def search_once(game, state, evaluator, config, seed=0) -> Searcher:
+def search_once(game, state, evaluator, config, seed=0) -> tuple[Searcher, SearchOutput]:
     searcher = Searcher(game, evaluator, config, 1, seed=seed)
     searcher.set_root(0, state)
-    searcher.search(np.array([0]))
-    return searcher
+    return searcher, searcher.search(np.array([0]))
 
 
 # Positions whose moves do not all have the same value: the choice matters. No immediate
@@ -75,14 +75,14 @@ CONTESTED = _contested()
 def test_schedule_is_mctx_sequential_halving():
     out = np.zeros(8, dtype=np.int32)
     # m=4, n=8: 2 phases; 8 // (2 * 4) = 1 visit each to 4, then 8 // (2 * 2) = 2 to 2.
-    gumbel.considered_visits(4, 8, out)
+    action_selection.considered_visits(4, 8, out)
     assert out.tolist() == [0, 0, 0, 0, 1, 1, 2, 2]
     out = np.zeros(2, dtype=np.int32)
-    gumbel.considered_visits(2, 2, out)
+    action_selection.considered_visits(2, 2, out)
     assert out.tolist() == [0, 0]
     out = np.zeros(20, dtype=np.int32)
     # m=3, n=20: 20 // (2 * 3) = 3 rounds of 3, then 20 // 4 = 5 rounds of 2 (11 left: 5.5).
-    gumbel.considered_visits(3, 20, out)
+    action_selection.considered_visits(3, 20, out)
     assert out.tolist() == [0] * 3 + [1] * 3 + [2] * 3 + [3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8]
 
 
@@ -94,8 +94,8 @@ def test_halving_spends_exactly_the_budget(game, m, n):
     searcher = Searcher(game, evaluator, gumbel_config(n, m), 1, seed=n + m)
     state = game.initial_state()
     searcher.set_root(0, state)
-    searcher.search(np.array([0]))
-    visits = searcher.visit_counts(0)
+    out = searcher.search(np.array([0]))
+    visits = out.visits[0]
     assert visits.sum() == n
     # Only the considered moves were visited, each at least once (the first phase) when the
     # budget allows.
@@ -105,14 +105,14 @@ def test_halving_spends_exactly_the_budget(game, m, n):
     assert visited <= set(considered)
     assert len(visited) == min(m, n)
     # Tree reuse: the next search adds exactly n root visits again.
-    action = searcher.choose(0)
+    action = int(out.action[0])
     child = game.apply(state, action)
     searcher.advance(0, action, child)
     before = searcher.tree.visits[0, 0]
-    searcher.search(np.array([0]))
+    out = searcher.search(np.array([0]))
     if not searcher.tree.solved[0, 0]:
         assert searcher.tree.visits[0, 0] - before == n
-    assert searcher.visit_counts(0).sum() - (before - 1) == n
+    assert out.visits[0].sum() - (before - 1) == n
 
 
 @pytest.mark.parametrize("m,n", [(2, 2), (3, 3), (4, 4), (7, 7)])
@@ -124,10 +124,10 @@ def test_perfect_values_pick_the_best_considered_move(m, n):
     checked = 0
     for p in CONTESTED:
         for seed in range(3):
-            searcher = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
+            searcher, out = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
             considered = considered_actions(searcher)
             best_value = max(p.action_values[a] for a in considered)
-            chosen = searcher.choose(0)
+            chosen = int(out.action[0])
             if chosen in considered:
                 assert p.action_values[chosen] == best_value, (p.moves, considered, chosen)
             else:
@@ -144,12 +144,12 @@ def test_improved_policy_moves_mass_to_the_better_move():
     checked = 0
     for p in CONTESTED:
         for seed in range(3):
-            searcher = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
+            searcher, out = search_once(TICTACTOE, p.state, PerfectTicTacToe(), config, seed)
             a, b = considered_actions(searcher)
             if p.action_values[a] == p.action_values[b]:
                 continue
             hi, lo = (a, b) if p.action_values[a] > p.action_values[b] else (b, a)
-            policy = searcher.improved_policy(0)
+            policy = out.policy[0]  # Gumbel's policy output: the improved policy
             prior = 1.0 / p.legal.sum()
             assert policy[hi] > prior > policy[lo]
             assert policy.sum() == pytest.approx(1.0)
@@ -192,11 +192,10 @@ def test_improved_policy_matches_the_papers_formula(m, n, rescale):
     for moves in ["", "44", "4453"]:
         state, _ = CONNECT4.play_sequence(moves)
         config = gumbel_config(n, m, rescale_values=rescale)
-        searcher = search_once(CONNECT4, state, RolloutEvaluator(), config, 3)
-        assert (searcher.visit_counts(0) == 0).sum() >= 7 - m
+        searcher, out = search_once(CONNECT4, state, RolloutEvaluator(), config, 3)
+        assert (out.visits[0] == 0).sum() >= 7 - m
         expected = reference_improved_policy(searcher, 0)
-        np.testing.assert_allclose(searcher.improved_policy(0), expected, rtol=1e-9,
-                                   atol=1e-12)
+        np.testing.assert_allclose(out.policy[0], expected, rtol=1e-9, atol=1e-12)
 
 
 def test_without_gumbel_noise_the_top_priors_are_considered_whatever_the_seed():
@@ -209,13 +208,13 @@ def test_without_gumbel_noise_the_top_priors_are_considered_whatever_the_seed():
     assert priors[order[2]] > priors[order[3]] + 1e-3  # a clear top three
     chosen = set()
     for seed in range(4):
-        searcher = search_once(CONNECT4, state, evaluator,
-                               gumbel_config(8, 3, gumbel_scale=0.0), seed)
+        searcher, out = search_once(CONNECT4, state, evaluator,
+                                    gumbel_config(8, 3, gumbel_scale=0.0), seed)
         assert set(considered_actions(searcher)) == set(order[:3].tolist())
-        chosen.add(searcher.choose(0))
+        chosen.add(int(out.action[0]))
     assert len(chosen) == 1  # deterministic: no draw decides the move
     noisy = {frozenset(considered_actions(search_once(
-        CONNECT4, state, evaluator, gumbel_config(8, 3), seed))) for seed in range(8)}
+        CONNECT4, state, evaluator, gumbel_config(8, 3), seed)[0])) for seed in range(8)}
     assert len(noisy) > 1  # with the draw, the candidates vary with the seed
 
 
@@ -230,15 +229,15 @@ def test_batched_equals_separate_searches(evaluator):
     seeds = batched.tree.rng.copy()
     for slot, moves in enumerate(openings):
         batched.set_root(slot, game.play_sequence(moves)[0])
-    batched.search(np.arange(len(openings)))
+    together = batched.search(np.arange(len(openings)))
     for slot, moves in enumerate(openings):
         alone = Searcher(game, make(), config, 1)
         alone.tree.rng[0] = seeds[slot]
         alone.set_root(0, game.play_sequence(moves)[0])
-        alone.search(np.array([0]))
-        assert np.array_equal(alone.visit_counts(0), batched.visit_counts(slot)), moves
-        assert np.array_equal(alone.improved_policy(0), batched.improved_policy(slot))
-        assert alone.choose(0) == batched.choose(slot)
+        out = alone.search(np.array([0]))
+        assert np.array_equal(out.visits[0], together.visits[slot]), moves
+        assert np.array_equal(out.policy[0], together.policy[slot])
+        assert out.action[0] == together.action[slot]
 
 
 @pytest.mark.parametrize("moves,win", [("121212", 0), ("445566", None)])
@@ -249,8 +248,8 @@ def test_proven_win_at_the_root_is_played(moves, win):
     assert win is None or wins == {win}
     for seed in range(12):
         # m=2 of 7 moves: the winning move is often not a candidate, and must still be played.
-        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(8, 2), seed)
-        assert searcher.choose(0) in wins
+        _, out = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(8, 2), seed)
+        assert out.action[0] in wins
 
 
 def test_proven_loss_is_avoided_when_another_move_exists():
@@ -258,11 +257,12 @@ def test_proven_loss_is_avoided_when_another_move_exists():
     state, _ = CONNECT4.play_sequence("12131")
     for seed in range(12):
         # Every move considered and visited: the six losses get proven, the block is played.
-        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 7), seed)
-        assert searcher.choose(0) == 0
+        _, out = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 7), seed)
+        assert out.action[0] == 0
         # Two candidates: whatever is played is not a move the search proved lost.
-        searcher = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 2), seed)
-        assert root_child_solved(searcher, searcher.choose(0)) != -1
+        searcher, out = search_once(CONNECT4, state, UniformEvaluator(), gumbel_config(64, 2),
+                                    seed)
+        assert root_child_solved(searcher, int(out.action[0])) != -1
 
 
 def test_search_mode_is_checked():

@@ -50,6 +50,6 @@ def test_a_second_play_start_compiles_nothing(tmp_path):
     log, said = start_play(tmp_path / "numba-cache")
     cache_lines = [line for line in log.splitlines() if line.startswith("[cache]")]
     assert not [line for line in cache_lines if "saved" in line], cache_lines
-    assert any("data loaded" in line and "search.select_leaves" in line
+    assert any("data loaded" in line and "loop.select_leaves" in line
                for line in cache_lines), cache_lines
     assert "compiling" not in said, said

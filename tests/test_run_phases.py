@@ -159,9 +159,9 @@ def test_playout_caps_record_only_full_searches_and_noise_only_them(monkeypatch)
     calls = []
     original = Searcher.search
 
-    def spy(self, slots, simulations=None, add_noise=False):
+    def spy(self, slots, simulations=None, add_noise=False, **rest):
         calls.append((np.array(simulations), np.array(add_noise)))
-        return original(self, slots, simulations, add_noise)
+        return original(self, slots, simulations, add_noise, **rest)
 
     monkeypatch.setattr(Searcher, "search", spy)
     cfg = SelfPlayConfig(games_per_iteration=16, simulations=24, cheap_simulations=4,

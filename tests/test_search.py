@@ -13,8 +13,10 @@ import pytest
 from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.play.agents import make_agent, rollout_mcts
 from zeroplay.play.arena import play_match
-from zeroplay.search import puct as search
+from zeroplay.search import loop
 from zeroplay.search import rng as rng_mod
+from zeroplay.search.action_selection import choose_by_visits
+from zeroplay.search.base import SearchOutput
 from zeroplay.search.config import ROLLOUT_SEARCH, SearchConfig
 from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.search.searcher import Searcher
@@ -35,12 +37,11 @@ class PythonUniform:
         return UniformEvaluator().evaluate(game, planes, legal, states)
 
 
-def searched(game, moves, evaluator, config, seed=0):
+def searched(game, moves, evaluator, config, seed=0) -> tuple[Searcher, SearchOutput]:
     searcher = Searcher(game, evaluator, config, 1, seed=seed)
     state, _ = game.play_sequence(moves)
     searcher.set_root(0, state)
-    searcher.search(np.array([0]))
-    return searcher
+    return searcher, searcher.search(np.array([0]))
 
 
 @pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
@@ -49,8 +50,8 @@ def searched(game, moves, evaluator, config, seed=0):
                          ids=["uniform", "rollout"])
 def test_visit_counts_sum_to_simulations(game, leaves_per_tree, evaluator):
     config = ROLLOUT_SEARCH.with_(simulations=300, leaves_per_tree=leaves_per_tree)
-    searcher = searched(game, "", evaluator, config)
-    assert searcher.visit_counts(0).sum() == 300
+    searcher, out = searched(game, "", evaluator, config)
+    assert out.visits[0].sum() == 300
     tree = searcher.tree
     used = tree.node_count[0]
     # Every expanded node's visits are 1 (its own evaluation) + its children's visits,
@@ -64,7 +65,7 @@ def test_visit_counts_sum_to_simulations(game, leaves_per_tree, evaluator):
 
 @pytest.mark.parametrize("game", [TICTACTOE, CONNECT4], ids=lambda g: g.name)
 def test_values_stay_in_range(game):
-    searcher = searched(game, "", RolloutEvaluator(), ROLLOUT_SEARCH.with_(simulations=2000))
+    searcher, out = searched(game, "", RolloutEvaluator(), ROLLOUT_SEARCH.with_(simulations=2000))
     tree = searcher.tree
     visited = tree.visits[0, : tree.node_count[0]] > 0
     q = tree.value_sum[0, : tree.node_count[0]][visited] / tree.visits[0, : tree.node_count[0]][
@@ -72,7 +73,7 @@ def test_values_stay_in_range(game):
     ]
     assert q.size > 100
     assert np.all(q >= -1.0) and np.all(q <= 1.0)
-    assert -1.0 <= searcher.value(0) <= 1.0
+    assert -1.0 <= out.value[0] <= 1.0
     priors = tree.prior[0, 1 : tree.node_count[0]]
     assert np.all(priors >= 0) and np.all(priors <= 1)
 
@@ -83,8 +84,8 @@ def test_same_seed_same_search_and_other_seed_differs():
     for seed in (3, 3, 4):
         s = Searcher(CONNECT4, RolloutEvaluator(), config, 1, seed=seed)
         s.set_root(0, CONNECT4.initial_state())
-        s.search(np.array([0]), add_noise=True)
-        runs.append((s.visit_counts(0), s.tree.prior[0, 1:8].copy()))
+        out = s.search(np.array([0]), add_noise=True)
+        runs.append((out.visits[0], s.tree.prior[0, 1:8].copy()))
     assert np.array_equal(runs[0][0], runs[1][0])
     assert np.array_equal(runs[0][1], runs[1][1])
     assert not np.array_equal(runs[0][1], runs[2][1])
@@ -97,14 +98,14 @@ def test_batched_trees_equal_separate_searches():
     seeds = batched.tree.rng.copy()
     for slot, moves in enumerate(openings):
         batched.set_root(slot, CONNECT4.play_sequence(moves)[0])
-    batched.search(np.arange(len(openings)), add_noise=True)
+    together = batched.search(np.arange(len(openings)), add_noise=True)
     for slot, moves in enumerate(openings):
         alone = Searcher(CONNECT4, RolloutEvaluator(), config, 1)
         alone.tree.rng[0] = seeds[slot]
         alone.set_root(0, CONNECT4.play_sequence(moves)[0])
-        alone.search(np.array([0]), add_noise=True)
-        assert np.array_equal(alone.visit_counts(0), batched.visit_counts(slot)), moves
-        assert alone.value(0) == batched.value(slot)
+        out = alone.search(np.array([0]), add_noise=True)
+        assert np.array_equal(out.visits[0], together.visits[slot]), moves
+        assert out.value[0] == together.value[slot]
 
 
 @pytest.mark.parametrize("leaves_per_tree", [1, 3])
@@ -113,12 +114,12 @@ def test_python_evaluator_path_equals_compiled_path(leaves_per_tree):
     python_eval = PythonUniform()
     via_python = Searcher(CONNECT4, python_eval, config, 4, seed=5)
     compiled = Searcher(CONNECT4, UniformEvaluator(), config, 4, seed=5)
+    outs = []
     for s in (via_python, compiled):
         for slot, moves in enumerate(["", "4", "4444", "123"]):
             s.set_root(slot, CONNECT4.play_sequence(moves)[0])
-        s.search(np.arange(4))
-    for slot in range(4):
-        assert np.array_equal(via_python.visit_counts(slot), compiled.visit_counts(slot))
+        outs.append(s.search(np.arange(4)))
+    assert np.array_equal(outs[0].visits, outs[1].visits)
     # One evaluator call per batch of leaves, not per simulation.
     assert python_eval.batches <= 300 // leaves_per_tree + 2
     assert python_eval.batches >= 300 // leaves_per_tree
@@ -169,7 +170,7 @@ def test_solver_proves_endgames(moves, score):
     agent = rollout_mcts(CONNECT4, 20000, seed=2)
     state, _ = CONNECT4.play_sequence(moves)
     analysis = agent.analyze(state)
-    assert agent.searcher.root_solved(0) == int(np.sign(score))
+    assert analysis.proven
     assert analysis.value == float(np.sign(score))
     child_values = agent.searcher.tree.solved_value[0, 1:1 + np.count_nonzero(
         CONNECT4.legal_mask(state))]
@@ -188,7 +189,7 @@ def test_never_plays_a_proven_loss_when_another_move_exists():
     tree = agent.searcher.tree
     for temperature in (0.0, 1.0, 5.0):
         for _ in range(20):
-            action = int(search.choose_action(tree, 0, temperature))
+            action = int(choose_by_visits(tree, 0, temperature))
             child = next(c for c in range(1, 8) if tree.action[0, c] == action)
             assert not (tree.solved[0, child] and tree.solved_value[0, child] == -1)
 
@@ -201,8 +202,8 @@ def test_a_tree_built_too_small_counts_its_failed_expansions():
 
     searcher.tree = make_tree(1, 50, searcher.tree.rng)  # far below capacity_for's 14,008
     searcher.set_root(0, CONNECT4.initial_state())
-    searcher.search(np.array([0]))
-    assert searcher.visit_counts(0).sum() == 2000  # it still searches, on what it has
+    out = searcher.search(np.array([0]))
+    assert out.visits[0].sum() == 2000  # it still searches, on what it has
     assert searcher.tree.node_count[0] <= 50
     assert searcher.failed_expansions > 0  # and says so
 
@@ -230,11 +231,10 @@ def test_tree_reuse_never_overflows_over_a_whole_game():
     kept = []
     while not CONNECT4.is_terminal(state):
         kept.append(int(searcher.tree.node_count[0]))
-        searcher.search(np.array([0]))
+        action = int(searcher.search(np.array([0])).action[0])
         assert searcher.failed_expansions == 0
         assert searcher.tree.node_count[0] <= capacity
         check_links(searcher.tree)
-        action = searcher.choose(0)
         state = CONNECT4.apply(state, action)
         if not CONNECT4.is_terminal(state):
             searcher.advance(0, action, state)
@@ -254,19 +254,19 @@ def test_trimming_keeps_the_shallow_tree_and_its_statistics(moves):
     from zeroplay.search.tree import make_room
 
     config = ROLLOUT_SEARCH.with_(simulations=3000)
-    searcher = searched(CONNECT4, moves, RolloutEvaluator(), config)
+    searcher, out = searched(CONNECT4, moves, RolloutEvaluator(), config)
     tree = searcher.tree
-    before = searcher.visit_counts(0)
+    before = out.visits[0]
     root_children = tree.visits[0, 1:8].copy()
     used = int(tree.node_count[0])
     make_room(tree, 0, tree.visits.shape[1] - used // 3)  # leave room for a third only
     assert tree.node_count[0] <= used // 3
     check_links(tree)
     assert_proofs_have_children(tree)  # else a search rooted there could never expand it
-    assert np.array_equal(searcher.visit_counts(0), before)  # the root's children stay
+    assert np.array_equal(searcher.read(np.array([0])).visits[0], before)  # children stay
     assert np.array_equal(tree.visits[0, 1:8], root_children)
-    searcher.search(np.array([0]), simulations=500)
-    assert searcher.visit_counts(0).sum() == before.sum() + 500
+    out = searcher.search(np.array([0]), simulations=500)
+    assert out.visits[0].sum() == before.sum() + 500
     assert searcher.failed_expansions == 0
 
 
@@ -284,21 +284,23 @@ def test_tree_reuse_keeps_the_subtree():
                      for g in range(start, start + count)}
     searcher.advance(0, 3, CONNECT4.apply(root, 3))
     assert tree.visits[0, 0] == before_visits
-    assert {int(a): int(v) for a, v in enumerate(searcher.visit_counts(0)) if v} == {
+    kept = searcher.read(np.array([0])).visits[0]
+    assert {int(a): int(v) for a, v in enumerate(kept) if v} == {
         a: v for a, v in grandchildren.items() if v}
     assert np.array_equal(tree.state[0, 0], CONNECT4.apply(root, 3))
     check_links(tree)  # the compacted tree's links
-    searcher.search(np.array([0]))
-    assert searcher.visit_counts(0).sum() == before_visits - 1 + 1000
+    out = searcher.search(np.array([0]))
+    assert out.visits[0].sum() == before_visits - 1 + 1000
 
 
 def test_temperature_zero_breaks_ties_at_random():
     config = SearchConfig(simulations=7)
     searcher = Searcher(CONNECT4, UniformEvaluator(), config, 1, seed=0)
     searcher.set_root(0, CONNECT4.initial_state())
-    searcher.search(np.array([0]))
-    assert np.array_equal(searcher.visit_counts(0), np.ones(7))
-    choices = {searcher.choose(0, 0.0) for _ in range(200)}
+    out = searcher.search(np.array([0]))
+    assert np.array_equal(out.visits[0], np.ones(7))
+    # Each read chooses again (the choice draws on the tree's random stream).
+    choices = {int(searcher.read(np.array([0]), 0.0).action[0]) for _ in range(200)}
     assert choices == set(range(7))
 
 
@@ -343,8 +345,8 @@ class BatchRecorder(PythonUniform):
 def test_single_tree_gathers_a_minimum_batch_with_virtual_loss():
     evaluator = BatchRecorder()
     config = SearchConfig(simulations=400, min_batch_leaves=8)
-    searcher = searched(CONNECT4, "", evaluator, config)
-    assert searcher.visit_counts(0).sum() == 400
+    searcher, out = searched(CONNECT4, "", evaluator, config)
+    assert out.visits[0].sum() == 400
     tree = searcher.tree
     expanded = int((tree.first_child[0, :tree.node_count[0]] >= 0).sum())
     # Every leaf handed out was expanded exactly once (no terminal is reached this early):
@@ -402,7 +404,7 @@ class Terminal(io.StringIO):
 def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
     from zeroplay.search import searcher as searcher_module
 
-    kernel_cache = search.select_leaves._cache._cache_file
+    kernel_cache = loop.select_leaves._cache._cache_file
     monkeypatch.setattr(searcher_module, "_announced", False)
     if not cached:  # as on a fresh install: no index file for the kernel yet
         monkeypatch.setattr(kernel_cache, "_index_path", "/nonexistent/select_leaves.nbi")
@@ -419,30 +421,153 @@ def test_the_first_compile_is_announced_once_on_a_terminal(monkeypatch, cached):
     assert said.count("compiling the search engine") == (0 if cached else 1)
 
 
-def test_one_batched_step_equals_the_per_slot_calls():
+def test_one_batched_output_equals_the_per_slot_reads():
     config = SearchConfig(simulations=60)
     openings = ["", "4", "44", "4453", "1234567"]
     twins = [Searcher(CONNECT4, PythonUniform(), config, len(openings), seed=9) for _ in "ab"]
     for searcher in twins:
         for slot, moves in enumerate(openings):
             searcher.set_root(slot, CONNECT4.play_sequence(moves)[0])
-        searcher.search(np.arange(len(openings)))
+        searcher.simulate(np.arange(len(openings)))
     batched, single = twins
     temperatures = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
-    step = batched.step(np.arange(len(openings)), temperatures)
+    out = batched.read(np.arange(len(openings)), temperatures)
     for slot in range(len(openings)):
-        assert np.array_equal(step.visits[slot], single.visit_counts(slot))
-        solved = single.root_solved(slot)
-        assert step.proven[slot] == (solved is not None)
-        assert step.values[slot] == (single.value(slot) if solved is None else solved)
-        assert step.actions[slot] == single.choose(slot, temperatures[slot])
+        alone = single.read(np.array([slot]), temperatures[slot])
+        for field, together in zip(SearchOutput._fields, out, strict=True):
+            np.testing.assert_array_equal(together[slot], getattr(alone, field)[0],
+                                          err_msg=f"{field}, slot {slot}")
     # Advancing every tree at once keeps the same subtrees as advancing them one by one.
-    next_states, finished = batched.advance_many(np.arange(len(openings)), step.actions)
+    next_states, finished = batched.advance_many(np.arange(len(openings)), out.action)
     for slot in range(len(openings)):
         state = CONNECT4.play_sequence(openings[slot])[0]
-        child = CONNECT4.apply(state, int(step.actions[slot]))
+        child = CONNECT4.apply(state, int(out.action[slot]))
         assert np.array_equal(next_states[slot], child)
         assert finished[slot] == CONNECT4.is_terminal(child)
         if not finished[slot]:
-            single.advance(slot, int(step.actions[slot]), child)
-            assert np.array_equal(batched.visit_counts(slot), single.visit_counts(slot))
+            single.advance(slot, int(out.action[slot]), child)
+            assert np.array_equal(batched.read(np.array([slot])).visits[0],
+                                  single.read(np.array([slot])).visits[0])
+
+
+# ---- the one search output -------------------------------------------------------------------
+
+
+def root_children(searcher: Searcher, slot: int = 0) -> range:
+    tree = searcher.tree
+    start = int(tree.first_child[slot, 0])
+    return range(start, start + int(tree.num_children[slot, 0]))
+
+
+@pytest.mark.parametrize("moves", ["", "4453"])
+def test_puct_policy_target_is_the_normalised_root_visits(moves):
+    searcher, out = searched(CONNECT4, moves, PythonUniform(), SearchConfig(simulations=90))
+    tree, expected = searcher.tree, np.zeros(CONNECT4.num_actions)
+    for child in root_children(searcher):  # read from the tree, not from the output
+        expected[tree.action[0, child]] = tree.visits[0, child]
+    assert expected.sum() == 90
+    np.testing.assert_array_equal(out.visits[0], expected)
+    np.testing.assert_allclose(out.policy[0], expected / expected.sum(), rtol=0, atol=1e-15)
+    assert out.value[0] == pytest.approx(-tree.value_sum[0, 0] / tree.visits[0, 0])
+    assert not out.proven[0] and not out.has_exact_policy[0]
+
+
+@pytest.mark.parametrize("mode", ["puct", "gumbel"])
+def test_temperature_zero_plays_a_most_visited_move(mode):
+    # Openings with no proven move at the root: the move is chosen by visits alone (PUCT),
+    # or is the halving's survivor, the candidate searched most (Gumbel, fresh tree).
+    config = SearchConfig(simulations=64, search=mode, gumbel_scale=1.0,
+                          max_considered_actions=4)
+    for seed in range(6):
+        for moves in ["", "44", "1234"]:
+            searcher, out = searched(CONNECT4, moves, PythonUniform(), config, seed)
+            assert not searcher.tree.solved[0, list(root_children(searcher))].any()
+            visits = out.visits[0]
+            assert visits[out.action[0]] == visits.max(), (mode, seed, moves, visits)
+
+
+@pytest.mark.parametrize("mode", ["puct", "gumbel"])
+def test_a_proven_won_root_gives_the_exact_policy_and_plays_a_win(mode):
+    config = SearchConfig(simulations=200, search=mode, gumbel_scale=1.0)
+    for moves, wins in WIN_NOW:
+        searcher, out = searched(CONNECT4, moves, PythonUniform(), config)
+        tree = searcher.tree
+        assert out.proven[0] and out.proven_value[0] == 1 and out.value[0] == 1.0
+        proven_wins = [c for c in root_children(searcher)  # read from the tree
+                       if tree.solved[0, c] and tree.solved_value[0, c] == 1]
+        assert wins <= {int(tree.action[0, c]) for c in proven_wins}  # the immediate ones
+        expected = np.zeros(CONNECT4.num_actions)
+        for child in proven_wins:
+            expected[tree.action[0, child]] = tree.visits[0, child]
+        if expected.sum() == 0:  # proven without visiting the wins: uniform over them
+            expected[[tree.action[0, c] for c in proven_wins]] = 1.0
+        assert out.has_exact_policy[0]
+        np.testing.assert_array_equal(out.exact_policy[0], expected / expected.sum())
+        assert out.action[0] in {int(tree.action[0, c]) for c in proven_wins}
+
+
+def test_a_proven_lost_root_has_no_exact_policy():
+    # X has 5, 1, 7 and O 2, 9: X threatens 4 (column 1-4-7) and 3 (diagonal 7-5-3); O to
+    # move cannot block both.
+    for mode in ("puct", "gumbel"):
+        config = SearchConfig(simulations=200, search=mode)
+        _, out = searched(TICTACTOE, "52197", PythonUniform(), config)
+        assert out.proven[0] and out.proven_value[0] == -1 and out.value[0] == -1.0
+        assert not out.has_exact_policy[0] and not out.exact_policy[0].any()
+        assert out.policy[0].sum() == pytest.approx(1.0)  # the search's target is still there
+
+
+def test_puct_and_gumbel_run_through_the_same_loop(monkeypatch):
+    # The loop's entry points are the ones both rules call, with their rule id ...
+    seen: dict[str, set[int]] = {}
+    for name, rule_at in (("select_leaves", 1), ("read_roots", 0)):
+        kernel = getattr(loop, name)
+
+        def spy(*args, kernel=kernel, name=name, rule_at=rule_at):
+            seen.setdefault(name, set()).add(int(args[rule_at]))
+            return kernel(*args)
+
+        monkeypatch.setattr(loop, name, spy)
+    for mode in ("puct", "gumbel"):
+        searched(CONNECT4, "4", PythonUniform(), SearchConfig(simulations=20, search=mode))
+    from zeroplay.search.action_selection import GUMBEL, PUCT
+
+    assert seen == {"select_leaves": {PUCT, GUMBEL}, "read_roots": {PUCT, GUMBEL}}
+    monkeypatch.undo()
+    # ... and one compiled specialisation of each serves both: a Gumbel search after a PUCT
+    # one adds no signature (the rule is an integer argument, not a type).
+    kernels = (loop.begin_search, loop.select_leaves, loop.expand_and_backup,
+               loop.run_compiled, loop.read_roots)
+    for evaluator in (PythonUniform(), UniformEvaluator()):
+        searched(CONNECT4, "4", evaluator, SearchConfig(simulations=20))
+    before = [set(kernel.signatures) for kernel in kernels]
+    for evaluator in (PythonUniform(), UniformEvaluator()):
+        searched(CONNECT4, "4", evaluator, SearchConfig(simulations=20, search="gumbel"))
+    assert [set(kernel.signatures) for kernel in kernels] == before
+
+
+@pytest.mark.parametrize("mode", ["puct", "gumbel"])
+def test_self_play_makes_one_search_call_and_at_most_one_advance_a_move(monkeypatch, mode):
+    from zeroplay.learn.config import SelfPlayConfig
+    from zeroplay.learn.selfplay import play_games
+
+    calls: dict[str, int] = {}
+    public = [name for name in dir(Searcher)
+              if not name.startswith("_") and callable(getattr(Searcher, name))]
+    for name in public:
+        method = getattr(Searcher, name)
+
+        def counted(self, *args, method=method, name=name, **kwargs):
+            calls[name] = calls.get(name, 0) + 1
+            return method(self, *args, **kwargs)
+
+        monkeypatch.setattr(Searcher, name, counted)
+    games = 6
+    cfg = SelfPlayConfig(games_per_iteration=games, parallel_games=3, simulations=16,
+                         search=mode, full_search_fraction=0.5, cheap_simulations=4)
+    _, stats = play_games(TICTACTOE, PythonUniform(), cfg, seed=1)
+    rounds = calls.pop("search")
+    assert calls.pop("advance_many") <= rounds <= stats.moves
+    calls.pop("simulate"), calls.pop("read")  # what search does, once each a call
+    assert calls.pop("entry_kernels") == 1  # the constructor's
+    assert calls == {"set_root": games}  # a root placed once a game, nothing else a move

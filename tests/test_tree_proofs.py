@@ -13,6 +13,7 @@ from zeroplay.games.base import LAST_MOVER_WON, ONGOING, STATUS
 from zeroplay.games.connect4_solver import Connect4Solver
 from zeroplay.play.agents import SearchAgent
 from zeroplay.play.perfect import Solver
+from zeroplay.search.action_selection import improved_policy
 from zeroplay.search.config import SearchConfig
 from zeroplay.search.evaluators import RolloutEvaluator, UniformEvaluator
 from zeroplay.search.searcher import Searcher
@@ -74,21 +75,29 @@ def assert_root_outputs_hold(searcher: Searcher, exact_value) -> None:
     if tree.first_child[0, 0] < 0:
         assert not tree.solved[0, 0], "a proven root with no moves to play"
         return
-    improved = searcher.improved_policy(0)
+    out = searcher.read(np.array([0]))
+    improved = np.zeros(searcher.game.num_actions)  # Gumbel's target, defined on any tree
+    improved_policy(tree, 0, searcher.params, improved)
     assert np.isfinite(improved).all() and improved.sum() == pytest.approx(1.0)
-    result = searcher.root_solved(0)
-    if result is None:
+    assert np.isfinite(out.policy).all()
+    if searcher.config.search == "gumbel":
+        assert np.array_equal(out.policy[0], improved)
+    elif out.visits[0].sum() > 0:
+        assert out.policy[0].sum() == pytest.approx(1.0)
+    if not out.proven[0]:
+        assert not out.has_exact_policy[0]
         return
+    result = int(out.proven_value[0])
     assert result == exact_value(tree.state[0, 0])
-    exact = searcher.proven_policy(0)
     if result < 0:
-        assert exact is None
+        assert not out.has_exact_policy[0]
         return
-    assert exact is not None and np.isfinite(exact).all(), f"proven policy {exact}"
+    exact = out.exact_policy[0]
+    assert out.has_exact_policy[0] and np.isfinite(exact).all(), f"proven policy {exact}"
     assert exact.sum() == pytest.approx(1.0)
     assert set(np.flatnonzero(exact)) <= root_moves_keeping(searcher, result, exact_value)
     if result == 1:
-        assert searcher.choose(0) in root_moves_keeping(searcher, 1, exact_value)
+        assert out.action[0] in root_moves_keeping(searcher, 1, exact_value)
 
 
 # ---- a proven win through a trim, as an agent that keeps its tree meets it -----------------
@@ -116,7 +125,8 @@ def test_a_proven_win_is_still_played_after_its_proof_is_trimmed(config):
     searcher.tree = make_tree(1, needed + 12, searcher.tree.rng)
     slot = np.array([0])
     assert agent.act(slot, state[None])[0] == FORK_WIN
-    assert searcher.root_solved(0) == 1  # proven through the fork's replies
+    out = searcher.read(slot)
+    assert out.proven[0] and out.proven_value[0] == 1  # proven through the fork's replies
     used = int(searcher.tree.node_count[0])
     make_room(searcher.tree, 0, needed)  # what the next search starts with
     assert int(searcher.tree.node_count[0]) < used
@@ -184,11 +194,11 @@ def play_with_tiny_trees(game: Game, opening: str, mode: str, seed: int, exact_v
         make_room(tree, 0, (sims + 1) * game.num_actions)  # begin_search's own trim
         check("after make_room")
         assert_root_outputs_hold(searcher, exact_value)
-        searcher.search(np.array([0]), simulations=sims)
+        out = searcher.search(np.array([0]), simulations=sims)
         check("after the search")
         assert_root_outputs_hold(searcher, exact_value)
         legal = np.flatnonzero(game.legal_mask(state))
-        action = searcher.choose(0) if rng.random() < 0.7 else int(rng.choice(legal))
+        action = int(out.action[0]) if rng.random() < 0.7 else int(rng.choice(legal))
         assert action in legal
         state = game.apply(state, action)
         if not game.is_terminal(state):

@@ -367,7 +367,7 @@ class HumanGame:
             self.say(hint)
         if engine is None or analysis.visits is None:
             return
-        visits, values = analysis.visits, engine.searcher.move_values(0)
+        visits, values = analysis.visits, analysis.move_values
         total = max(1, int(visits.sum()))
         ranked = [int(a) for a in np.argsort(-visits, kind="stable") if visits[a] > 0]
         self.say(f"the engine's candidates ({engine.name}; values for you):")

@@ -177,30 +177,25 @@ def play_games(
     noisy_search = cfg.dirichlet_epsilon > 0 and not gumbel  # Gumbel explores by its draw
     while len(live):
         full = rng.random(len(live)) < cfg.full_search_fraction  # playout-cap randomisation
-        if noisy_search and searcher.config.reuse_tree:
-            # Noise mixed into a kept root would only steer the few simulations still to
-            # come, and the target would be the unnoised search's: full searches start
-            # afresh (the evaluation cache still answers for the positions seen before).
-            for slot in live[full]:
-                searcher.set_root(slot, states[slot])
-        searcher.search(live, simulations=np.where(full, cfg.simulations,
-                                                   cfg.cheap_simulations),
-                        add_noise=full & noisy_search)
+        # Noise mixed into a kept root would only steer the few simulations still to come,
+        # and the target would be the unnoised search's: noisy full searches start afresh
+        # (the evaluation cache still answers for the positions seen before).
+        noisy = full & noisy_search
         temperatures = np.where(states[live, PLY] < cfg.temperature_moves, 1.0, 0.0)
-        step = searcher.step(live, temperatures)
+        # One search call a move for every live slot, then one advance (below).
+        out = searcher.search(live, simulations=np.where(full, cfg.simulations,
+                                                         cfg.cheap_simulations),
+                              add_noise=noisy, fresh=noisy, temperatures=temperatures)
         moving, actions, still = [], [], []
         for row, slot in enumerate(live):
             state, index = states[slot], game_of[slot]
-            player, value = game.to_move(state), float(step.values[row])
+            player, value = game.to_move(state), float(out.value[row])
             if full[row]:
-                # Gumbel's policy target is its improved policy (the paper's, and mctx's
-                # action_weights); PUCT's the visit distribution.
-                visits = step.visits[row].astype(np.float32)
-                target = (searcher.improved_policy(slot).astype(np.float32) if gumbel
-                          else visits / visits.sum())
-                exact = searcher.proven_policy(slot) if step.proven[row] else None
-                if exact is not None and cfg.proven_targets:
-                    target = exact.astype(np.float32)
+                # PUCT's policy target is the visit distribution, Gumbel's its improved
+                # policy (the paper's, and mctx's action_weights); the exact one where the
+                # root is proven won or drawn.
+                exact = cfg.proven_targets and out.has_exact_policy[row]
+                target = (out.exact_policy if exact else out.policy)[row].astype(np.float32)
                 history[index].append((game.encode(state), game.legal_mask(state), target,
                                        player, int(state[PLY]), value))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
@@ -211,10 +206,10 @@ def play_games(
                     continue
                 if not would_resign_player[index]:
                     would_resign_player[index] = player
-            action = int(step.actions[row])
+            action = int(out.action[row])
             if cfg.random_move_fraction > 0 and rng.random() < cfg.random_move_fraction:
                 action = int(rng.choice(np.flatnonzero(game.legal_mask(state))))
-                if action != int(step.actions[row]):
+                if action != int(out.action[row]):
                     # The outcome now tells of the random move, not of the positions before.
                     before_random[index] = len(history[index])
             moving.append(slot)

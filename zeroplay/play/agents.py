@@ -39,6 +39,9 @@ class Analysis:
     exact: bool | None = None  # perfect agent: the solver finished (else it fell back)
     scores: np.ndarray | None = None  # perfect agent: each move's solver score
     simulations: int | None = None  # new simulations this search (visits also count reuse)
+    # search agents: each move's value for the side to move (exact where proven; NaN where
+    # not visited)
+    move_values: np.ndarray | None = None
 
 
 class Agent:
@@ -182,8 +185,7 @@ class SearchAgent(Agent):
 
     def act(self, slots: np.ndarray, states: np.ndarray) -> np.ndarray:
         self._place_roots(slots, states)
-        self.searcher.search(slots)
-        return np.array([self.searcher.choose(int(s), self.temperature) for s in slots])
+        return self.searcher.search(slots, temperatures=self.temperature).action
 
     def observe(self, slots: np.ndarray, actions: np.ndarray) -> None:
         for slot, action in zip(slots, actions, strict=True):
@@ -206,24 +208,20 @@ class SearchAgent(Agent):
         total = self.config.simulations
         if progress is None or self.config.search == "gumbel":
             # Gumbel's halving plans the whole budget at once: no chunks.
-            self.searcher.search(slot)
+            out = self.searcher.search(slot, temperatures=self.temperature)
             if progress is not None:
                 progress(1.0)
         else:
             chunk = max(1, total // 20)
             for done in range(0, total, chunk):
-                self.searcher.search(slot, simulations=min(chunk, total - done))
+                self.searcher.simulate(slot, simulations=min(chunk, total - done))
                 progress(min(1.0, (done + chunk) / total))
-        visits = self.searcher.visit_counts(0)
-        best = self.searcher.choose(0, self.temperature)
-        solved = self.searcher.root_solved(0)
-        value = self.searcher.value(0) if solved is None else float(solved)
-        if self.config.search == "gumbel":
-            policy = self.searcher.improved_policy(0)  # Gumbel's policy output
-        else:
-            policy = visits / max(1, visits.sum())
-        analysis = Analysis(best=best, policy=policy, value=value,
-                            visits=visits, proven=solved is not None, simulations=total)
+            out = self.searcher.read(slot, self.temperature)
+        # The policy is the search's output: visit shares (PUCT) or improved policy (Gumbel).
+        best, policy, visits = int(out.action[0]), out.policy[0], out.visits[0].astype(np.int64)
+        value, solved = float(out.value[0]), bool(out.proven[0])
+        analysis = Analysis(best=best, policy=policy, value=value, visits=visits,
+                            proven=solved, simulations=total, move_values=out.move_values[0])
         if hasattr(self.evaluator, "policy_value"):
             analysis.network_policy, analysis.network_value = self.evaluator.policy_value(
                 self.game, state)

@@ -18,7 +18,7 @@ class SearchParams(NamedTuple):
     dirichlet_alpha: float
     dirichlet_epsilon: float
     virtual_loss: float
-    # Gumbel root search (``zeroplay.search.gumbel``); PUCT ignores these.
+    # Gumbel root search (``zeroplay.search.action_selection``); PUCT ignores these.
     max_considered_actions: int
     c_visit: float
     c_scale: float

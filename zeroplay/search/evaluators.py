@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from zeroplay.games import Game
-from zeroplay.search import puct as search
+from zeroplay.search import loop
 
 
 class Evaluator(Protocol):
@@ -28,7 +28,7 @@ class Evaluator(Protocol):
 class UniformEvaluator:
     """Uniform priors over the legal moves, value 0: measures the tree alone."""
 
-    compiled_kind = search.UNIFORM
+    compiled_kind = loop.UNIFORM
     needs_planes = False
 
     def evaluate(self, game, planes, legal, states):
@@ -39,7 +39,7 @@ class UniformEvaluator:
 class RolloutEvaluator:
     """Uniform priors; value = result of one random playout from the leaf (compiled)."""
 
-    compiled_kind = search.ROLLOUT
+    compiled_kind = loop.ROLLOUT
     needs_planes = False
 
     def __init__(self, seed: int = 0):

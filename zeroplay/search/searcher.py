@@ -5,26 +5,22 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import NamedTuple
 
 import numpy as np
 
 from zeroplay.games import STATE_SIZE, Game
-from zeroplay.search import gumbel, tree
-from zeroplay.search import puct as search
+from zeroplay.search import loop, tree
+from zeroplay.search.action_selection import GUMBEL, PUCT
+from zeroplay.search.base import (
+    SearchOutput,
+    make_gumbel_state,
+    make_leaf_buffer,
+    make_search_output,
+)
 from zeroplay.search.config import SearchConfig
 from zeroplay.search.evaluators import Evaluator
 from zeroplay.search.rng import make_seeds
 from zeroplay.util.errors import UserError
-
-
-class StepOutput(NamedTuple):
-    """One search step's outcome for a batch of slots (row ``i`` is ``slots[i]``)."""
-
-    visits: np.ndarray  # (n, actions) int32: root visit counts
-    values: np.ndarray  # (n,) float64: root value for the side to move, exact where proven
-    proven: np.ndarray  # (n,) bool: the root's result is proven
-    actions: np.ndarray  # (n,) int64: the move chosen at each slot's temperature
 
 
 class SearchTooLargeError(UserError):
@@ -96,10 +92,13 @@ def announce_first_compile(kernels: tuple) -> None:
 
 class Searcher:
     """Runs batched searches over ``num_trees`` game slots with one evaluator: PUCT, or
-    Gumbel root search when ``config.search == "gumbel"`` (``zeroplay.search.gumbel``).
+    Gumbel root search when ``config.search == "gumbel"``; both run the one compiled loop
+    (``zeroplay.search.loop``) with their own rules (``zeroplay.search.action_selection``).
 
-    The interpreter does a constant amount of work per batch of leaves: all tree walking,
-    expansion and backup happens in compiled code (``zeroplay.search.puct``).
+    One call a move: ``search`` runs the simulations and returns the ``SearchOutput`` of
+    every searched root (move, policy target, values, proofs); ``advance_many`` then plays
+    the moves (tree reuse). The interpreter does a constant amount of work per batch of
+    leaves: all tree walking, expansion and backup happens in compiled code.
     """
 
     def __init__(
@@ -114,31 +113,33 @@ class Searcher:
         self.evaluator = evaluator
         self.config = config
         self.params = config.params(game.typical_legal_moves)
+        self.rule = GUMBEL if config.search == "gumbel" else PUCT
         capacity = tree.capacity_for(config.simulations, game.num_actions, config.reuse_tree)
         check_tree_fits(num_trees, config.simulations, game.num_actions, config.reuse_tree)
         announce_first_compile(self.entry_kernels())
         self.tree = tree.make_tree(num_trees, capacity, make_seeds(seed, num_trees))
         batch = num_trees * max(1, config.leaves_per_tree) + max(1, config.min_batch_leaves)
-        self.leaves = search.make_leaf_buffer(
+        self.leaves = make_leaf_buffer(
             batch, game.num_actions, (game.num_planes, *game.board_shape)
         )
-        self._visits = np.zeros(game.num_actions, dtype=np.int32)
-        self.gumbel = None
-        if config.search == "gumbel":
-            self.gumbel = gumbel.make_gumbel_state(num_trees, game.num_actions,
-                                                   config.simulations)
+        # The Gumbel rule's per-tree draw; PUCT passes a one-column placeholder (the loop is
+        # the same compiled code for both rules).
+        if self.rule == GUMBEL:
+            self.gumbel = make_gumbel_state(num_trees, game.num_actions, config.simulations)
+        else:
+            self.gumbel = make_gumbel_state(num_trees, 1, 0)
         self.num_trees = num_trees
         self.seconds = 0.0  # wall time inside search(), evaluator calls included
         self.evaluator_calls = 0  # Python evaluator calls (batches of leaves) so far
         self.leaves_evaluated = 0  # leaves in those calls
 
     def entry_kernels(self) -> tuple:
-        """The compiled entry points ``search`` calls with this evaluator and search mode
-        (the rest are compiled with them): the notice checks that these are cached."""
-        module = gumbel if self.config.search == "gumbel" else search
-        if self.evaluator.compiled_kind is not None:
-            return module.select_leaves, module.run_compiled  # run_compiled calls select_leaves
-        return module.select_leaves, search.expand_and_backup
+        """The compiled entry points a search calls with this evaluator (the rest are
+        compiled with them), the same for both rules: the notice checks these are cached."""
+        # run_compiled calls select_leaves, whose own cache entry is written with it
+        after = loop.run_compiled if self.evaluator.compiled_kind is not None else (
+            loop.expand_and_backup)
+        return loop.begin_search, loop.select_leaves, after, loop.read_roots
 
     # ---- roots ----------------------------------------------------------------------------
     def set_root(self, slot: int, state: np.ndarray) -> None:
@@ -150,90 +151,6 @@ class Searcher:
             tree.advance(self.tree, slot, action, next_state)
         else:
             tree.reset_root(self.tree, slot, next_state)
-
-    # ---- searching ------------------------------------------------------------------------
-    def search(
-        self, slots: np.ndarray, simulations: int | np.ndarray | None = None,
-        add_noise: bool | np.ndarray = False,
-    ) -> None:
-        """Run ``simulations`` (default: the config's; or one count per slot, in the order of
-        ``slots``) more simulations in each slot's tree, all slots batched together, with
-        Dirichlet noise at the roots ``add_noise`` says (all, none, or one flag a slot)."""
-        start = time.perf_counter()
-        try:
-            self._search(np.asarray(slots, dtype=np.int64), simulations, add_noise)
-        finally:
-            self.seconds += time.perf_counter() - start
-
-    def _search(self, slots: np.ndarray, simulations: int | np.ndarray | None,
-                add_noise: bool | np.ndarray) -> None:
-        counts = np.full(len(slots), self.config.simulations, dtype=np.int64)
-        if simulations is not None:
-            counts[:] = simulations
-        if len(counts) and counts.max() > self.config.simulations:
-            raise ValueError(f"{counts.max()} simulations: the trees are sized for at most "
-                             f"{self.config.simulations}")
-        targets = np.zeros(self.num_trees, dtype=np.int64)
-        targets[slots] = counts
-        target = int(counts.max()) if len(counts) else 0  # room to make in each kept tree
-        noisy = np.zeros(self.num_trees, dtype=np.bool_)
-        noisy[slots] = add_noise
-        kind = self.evaluator.compiled_kind
-        gid = self.game.game_id
-        planes = bool(self.evaluator.needs_planes)
-        gs = self.gumbel
-        if gs is not None:
-            # One leaf a tree per evaluator call: the halving schedule is sequential.
-            gumbel.begin_search(self.tree, gs, slots, noisy, self.params, target,
-                                self.game.num_actions)
-            if kind is not None:
-                gumbel.run_compiled(gid, kind, self.tree, gs, slots, targets, self.params,
-                                    self.leaves)
-                return
-
-            def select() -> int:
-                return gumbel.select_leaves(gid, self.tree, gs, slots, targets, self.params,
-                                            self.leaves, planes)
-        else:
-            leaves_per_tree = max(1, self.config.leaves_per_tree,
-                                  -(-self.config.min_batch_leaves // max(1, len(slots))))
-            search.begin_search(self.tree, slots, noisy, self.params, target,
-                                self.game.num_actions)
-            if kind is not None:
-                search.run_compiled(gid, kind, self.tree, slots, targets, leaves_per_tree,
-                                    self.params, self.leaves)
-                return
-
-            def select() -> int:
-                return search.select_leaves(gid, self.tree, slots, targets, leaves_per_tree,
-                                            self.params, self.leaves, planes)
-        while True:
-            count = select()
-            if count == 0:
-                return
-            self.evaluator_calls += 1
-            self.leaves_evaluated += count
-            priors, values = self.evaluator.evaluate(
-                self.game,
-                self.leaves.planes[:count],
-                self.leaves.legal[:count],
-                self.leaves.state[:count],
-            )
-            search.expand_and_backup(gid, self.tree, count, self.leaves,
-                                     np.ascontiguousarray(priors, dtype=np.float32),
-                                     np.ascontiguousarray(values, dtype=np.float32), self.params)
-
-    def step(self, slots: np.ndarray, temperatures: np.ndarray) -> StepOutput:
-        """Read the searched roots of ``slots`` in one compiled call (no per-slot calls)."""
-        slots = np.asarray(slots, dtype=np.int64)
-        n = len(slots)
-        out = StepOutput(np.zeros((n, self.game.num_actions), dtype=np.int32),
-                         np.zeros(n), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
-        search.root_outputs(self.tree, slots, np.asarray(temperatures, dtype=np.float64),
-                            *out)
-        if self.gumbel is not None:  # the move is the halving's survivor, not by visits
-            out.actions[:] = [self.choose(int(slot)) for slot in slots]
-        return out
 
     def advance_many(self, slots: np.ndarray,
                      actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -248,74 +165,92 @@ class Searcher:
                           next_states, finished)
         return next_states, finished
 
+    # ---- searching ------------------------------------------------------------------------
+    def search(
+        self, slots: np.ndarray, simulations: int | np.ndarray | None = None,
+        add_noise: bool | np.ndarray = False, fresh: bool | np.ndarray = False,
+        temperatures: float | np.ndarray = 0.0,
+    ) -> SearchOutput:
+        """Search ``slots`` and return their ``SearchOutput`` (row ``i`` is ``slots[i]``):
+        ``simulate`` then ``read``, one call a move."""
+        self.simulate(slots, simulations, add_noise, fresh)
+        return self.read(slots, temperatures)
+
+    def simulate(
+        self, slots: np.ndarray, simulations: int | np.ndarray | None = None,
+        add_noise: bool | np.ndarray = False, fresh: bool | np.ndarray = False,
+    ) -> None:
+        """Run ``simulations`` (default: the config's; or one count per slot, in the order of
+        ``slots``) more simulations in each slot's tree, all slots batched together, with
+        Dirichlet noise at the roots ``add_noise`` says and the kept subtree dropped where
+        ``fresh`` says (each: all, none, or one flag a slot). A search in chunks calls this
+        for each chunk and ``read`` once at the end."""
+        start = time.perf_counter()
+        try:
+            self._simulate(np.asarray(slots, dtype=np.int64), simulations, add_noise, fresh)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def read(self, slots: np.ndarray, temperatures: float | np.ndarray = 0.0) -> SearchOutput:
+        """The ``SearchOutput`` of the roots of ``slots`` as they stand, in one compiled
+        call; the moves are chosen at ``temperatures`` (PUCT; one a slot, or one for all)."""
+        slots = np.asarray(slots, dtype=np.int64)
+        out = make_search_output(len(slots), self.game.num_actions)
+        temps = np.zeros(len(slots), dtype=np.float64)
+        temps[:] = temperatures
+        loop.read_roots(self.rule, self.tree, self.gumbel, slots, temps, self.params, out)
+        return out
+
+    def _simulate(self, slots: np.ndarray, simulations: int | np.ndarray | None,
+                  add_noise: bool | np.ndarray, fresh: bool | np.ndarray) -> None:
+        counts = np.full(len(slots), self.config.simulations, dtype=np.int64)
+        if simulations is not None:
+            counts[:] = simulations
+        if len(counts) and counts.max() > self.config.simulations:
+            raise ValueError(f"{counts.max()} simulations: the trees are sized for at most "
+                             f"{self.config.simulations}")
+        targets = np.zeros(self.num_trees, dtype=np.int64)
+        targets[slots] = counts
+        target = int(counts.max()) if len(counts) else 0  # room to make in each kept tree
+        noisy = np.zeros(self.num_trees, dtype=np.bool_)
+        noisy[slots] = add_noise
+        restart = np.zeros(self.num_trees, dtype=np.bool_)
+        restart[slots] = fresh
+        kind = self.evaluator.compiled_kind
+        gid, rule, params = self.game.game_id, self.rule, self.params
+        # Gumbel takes one leaf a tree (the loop enforces it); PUCT at least
+        # min_batch_leaves a batch, by virtual loss when few trees are searched.
+        leaves_per_tree = max(1, self.config.leaves_per_tree,
+                              -(-self.config.min_batch_leaves // max(1, len(slots))))
+        loop.begin_search(self.tree, self.gumbel, slots, noisy, restart, params, target,
+                          self.game.num_actions)
+        if kind is not None:
+            loop.run_compiled(gid, kind, rule, self.tree, self.gumbel, slots, targets,
+                              leaves_per_tree, params, self.leaves)
+            return
+        planes = bool(self.evaluator.needs_planes)
+        while True:
+            count = loop.select_leaves(gid, rule, self.tree, self.gumbel, slots, targets,
+                                       leaves_per_tree, params, self.leaves, planes)
+            if count == 0:
+                return
+            self.evaluator_calls += 1
+            self.leaves_evaluated += count
+            priors, values = self.evaluator.evaluate(
+                self.game,
+                self.leaves.planes[:count],
+                self.leaves.legal[:count],
+                self.leaves.state[:count],
+            )
+            loop.expand_and_backup(gid, self.tree, count, self.leaves,
+                                   np.ascontiguousarray(priors, dtype=np.float32),
+                                   np.ascontiguousarray(values, dtype=np.float32), params)
+
     @property
     def failed_expansions(self) -> int:
         """Leaves that could not be expanded for want of room: 0 unless the trees were
         replaced by smaller ones (a test does that on purpose)."""
         return int(self.tree.failed_expansions.sum())
-
-    # ---- results --------------------------------------------------------------------------
-    def choose(self, slot: int, temperature: float = 0.0) -> int:
-        """The move to play. Gumbel search ignores ``temperature``: its Gumbel draw already
-        samples (the final choice is a sample from the improved policy, in the limit)."""
-        if self.gumbel is not None:
-            return int(gumbel.choose_action(self.tree, self.gumbel, slot, self.params))
-        return int(search.choose_action(self.tree, slot, temperature))
-
-    def improved_policy(self, slot: int) -> np.ndarray:
-        """``softmax(logits + sigma(completed Q))`` over the root's moves (Gumbel search's
-        policy target; defined for a PUCT tree too), indexed by action."""
-        out = np.zeros(self.game.num_actions, dtype=np.float64)
-        gumbel.improved_policy(self.tree, slot, self.params, out)
-        return out
-
-    def proven_policy(self, slot: int) -> np.ndarray | None:
-        """Where the search proved the root a win or a draw: the visit distribution over the
-        moves proven to keep that result (uniform over them where none was visited), by
-        action; None where the root is unproven or lost (every move then loses alike)."""
-        t = self.tree
-        if not t.solved[slot, 0] or -t.solved_value[slot, 0] < 0:
-            return None
-        result = -t.solved_value[slot, 0]  # for the side to move at the root
-        start = t.first_child[slot, 0]
-        children = range(start, start + t.num_children[slot, 0])
-        best = [c for c in children if t.solved[slot, c] and t.solved_value[slot, c] == result]
-        out = np.zeros(self.game.num_actions, dtype=np.float64)
-        for child in best:
-            out[t.action[slot, child]] = t.visits[slot, child]
-        if out.sum() == 0:
-            out[[t.action[slot, c] for c in best]] = 1.0
-        return out / out.sum()
-
-    def visit_counts(self, slot: int) -> np.ndarray:
-        visits = np.zeros(self.game.num_actions, dtype=np.int64)
-        search.root_visits(self.tree, slot, self._visits)
-        visits[:] = self._visits
-        return visits
-
-    def value(self, slot: int) -> float:
-        return float(search.root_value(self.tree, slot))
-
-    def move_values(self, slot: int) -> np.ndarray:
-        """Each root move's value for the side to move at the root, by action: exact where
-        the move is proven, else its search average; NaN for moves not visited."""
-        t = self.tree
-        values = np.full(self.game.num_actions, np.nan)
-        start = t.first_child[slot, 0]
-        if start < 0:  # the root was never expanded
-            return values
-        for child in range(start, start + t.num_children[slot, 0]):
-            if t.solved[slot, child]:  # stored for the side that moved into the child
-                values[t.action[slot, child]] = float(t.solved_value[slot, child])
-            elif t.visits[slot, child] > 0:
-                values[t.action[slot, child]] = t.value_sum[slot, child] / t.visits[slot, child]
-        return values
-
-    def root_solved(self, slot: int) -> int | None:
-        """The proven result for the side to move at the root (1, 0, -1), or None."""
-        if not self.tree.solved[slot, 0]:
-            return None
-        return -int(self.tree.solved_value[slot, 0])
 
 
 WARM_UP_SIMULATIONS = 16  # enough to reach every kernel a search calls
@@ -331,11 +266,5 @@ def warm_up(game: Game, evaluator: Evaluator, config: SearchConfig) -> None:
                         config.with_(simulations=min(config.simulations, WARM_UP_SIMULATIONS)))
     state = game.initial_state()
     searcher.set_root(0, state)
-    searcher.search(np.arange(1))
-    searcher.visit_counts(0)
-    searcher.value(0)
-    searcher.root_solved(0)
-    action = searcher.choose(0)
-    if config.search == "gumbel":
-        searcher.improved_policy(0)
+    action = int(searcher.search(np.arange(1)).action[0])
     searcher.advance(0, action, game.apply(state, action))

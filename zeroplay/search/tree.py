@@ -102,6 +102,12 @@ def init_node(tree, b, node, parent, action, prior) -> None:
 def reset_root(tree, b, state) -> None:
     """Make tree ``b`` a lone root at ``state``."""
     tree.state[b, 0, :] = state
+    clear_root(tree, b)
+
+
+@njit(cache=True)
+def clear_root(tree, b) -> None:
+    """Make tree ``b`` a lone root at the position its root holds (the subtree goes)."""
     init_node(tree, b, 0, -1, -1, 1.0)
     tree.node_count[b] = 1
 

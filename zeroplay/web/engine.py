@@ -24,6 +24,7 @@ from zeroplay.games import Game, IllegalMoveError, get_game
 from zeroplay.games.registry import GAME_MODULES
 from zeroplay.play.agents import Agent, AgentSpecError, Analysis, PerfectAgent, make_agent
 from zeroplay.play.analysis import analyze_line
+from zeroplay.search import loop
 from zeroplay.util.errors import UserError
 
 
@@ -216,19 +217,18 @@ def principal_variation(game: Game, searcher, length: int = 12) -> list[str]:
 
 
 def root_move_values(game: Game, searcher) -> dict[str, float]:
-    """Each searched root move's value for the side to move at the root: the mean of its
-    subtree (a child's sums are kept from the view of the side that moved into it), or its
-    proven result."""
-    tree = searcher.tree
-    start, count = int(tree.first_child[0, 0]), int(tree.num_children[0, 0])
-    values = {}
-    for child in range(max(start, 0), max(start, 0) + (count if start >= 0 else 0)):
-        move = game.format_move(int(tree.action[0, child]))
-        if tree.solved[0, child]:
-            values[move] = float(tree.solved_value[0, child])
-        elif tree.visits[0, child] > 0:
-            values[move] = round(float(tree.value_sum[0, child]) / int(tree.visits[0, child]), 4)
-    return values
+    """Each searched root move's value for the side to move at the root, in slot 0's tree as
+    it stands (the snapshot thread reads it while the search runs)."""
+    values = np.empty(game.num_actions)
+    loop.root_move_values(searcher.tree, 0, values)
+    return move_values_record(game, values)
+
+
+def move_values_record(game: Game, values: np.ndarray) -> dict[str, float]:
+    """Per move, a searched move's value (``SearchOutput.move_values``: its proven result or
+    the mean of its subtree; NaN where not visited, left out)."""
+    return {game.format_move(action): round(float(value), 4)
+            for action, value in enumerate(values) if not np.isnan(value)}
 
 
 def root_priors(game: Game, searcher) -> dict[str, float]:
@@ -279,9 +279,14 @@ class _StreamingAgent(Agent):
         super().__init__(inner.game)
         self.inner, self.emit, self.stop, self.deadline = inner, emit, stop, deadline
         self.searcher = None
+        self.analysis: Analysis | None = None
         self.timed_out = False
 
     def analyze(self, state: np.ndarray, progress=None) -> Analysis:
+        self.analysis = self._analyze(state)
+        return self.analysis
+
+    def _analyze(self, state: np.ndarray) -> Analysis:
         self.searcher = getattr(self.inner, "searcher", None)
         if self.searcher is None:  # no search to follow (raw network, random, perfect)
             return self.inner.analyze(state)
@@ -333,13 +338,12 @@ class _StreamingAgent(Agent):
                 "pv": principal_variation(game, self.searcher)}
 
     def _so_far(self, state: np.ndarray) -> Analysis:
-        searcher = self.searcher
-        visits = searcher.visit_counts(0)
-        solved = searcher.root_solved(0)
+        out = self.searcher.read(np.array([0]))
+        visits = out.visits[0].astype(np.int64)
         analysis = Analysis(best=int(np.argmax(visits)), policy=visits / max(1, visits.sum()),
-                            value=searcher.value(0) if solved is None else float(solved),
-                            visits=visits, proven=solved is not None,
-                            simulations=int(visits.sum()))
+                            value=float(out.value[0]), visits=visits,
+                            proven=bool(out.proven[0]), simulations=int(visits.sum()),
+                            move_values=out.move_values[0])
         evaluator = getattr(self.inner, "evaluator", None)
         if hasattr(evaluator, "policy_value"):
             analysis.network_policy, analysis.network_value = evaluator.policy_value(
@@ -365,7 +369,7 @@ def analyse(game: Game, spec: str | None, moves: str, simulations: int | None,
     if streaming.searcher is not None and not record["terminal"]:
         record["pv"] = principal_variation(game, streaming.searcher)
         record["prior"] = root_priors(game, streaming.searcher)
-        record["values"] = root_move_values(game, streaming.searcher)
+        record["values"] = move_values_record(game, streaming.analysis.move_values)
         record["simulations"] = int(sum(record.get("visits", {}).values()))
     record["timed_out"] = streaming.timed_out
     return record

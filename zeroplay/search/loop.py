@@ -1,22 +1,27 @@
-"""Batched PUCT Monte Carlo tree search, compiled end to end.
+"""The search loop, compiled end to end and batched over trees: one loop for PUCT and Gumbel,
+which differ only in the rule id handed to ``action_selection`` (as mctx's ``search.py``).
 
 One search step over a batch of trees is three calls:
 
-1. ``select_leaves`` walks each tree from the root to an unexpanded leaf (PUCT, virtual loss)
-   and writes the leaves' encodings and legal masks into a ``LeafBuffer``; walks that end on a
-   terminal or proven node are backed up at once with their exact value;
+1. ``select_leaves`` walks each tree from the root to an unexpanded leaf by the rule's
+   ``select_child`` (virtual loss keeps several walks in one tree apart) and writes the
+   leaves' encodings and legal masks into a ``LeafBuffer``; walks that end on a terminal or
+   proven node are backed up at once with their exact value;
 2. the evaluator turns the leaves into priors and values (one network call for the batch);
 3. ``expand_and_backup`` expands the leaves, backs their values up (negamax) and propagates
-   proven results (MCTS-solver).
+   proven results (MCTS-solver, ``tree.try_prove``).
 
 ``run_compiled`` runs the same three steps in one compiled loop for the evaluators that are
 compiled themselves (uniform, random rollouts), so the interpreter never runs per simulation.
+``begin_search`` starts a search and ``read_roots`` writes its ``SearchOutput``.
+
+Where the rules differ inside the loop, it says so: Gumbel's halving schedule is sequential,
+so a Gumbel tree has one leaf in flight at a time (``leaves_per_tree`` is 1), and its walk puts
+virtual loss down only once the leaf is chosen, so selection sees exact counts (PUCT's puts it
+down on the way, so parallel walks spread); the backup, which removes it, is the same.
 """
 
 from __future__ import annotations
-
-import math
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -24,74 +29,21 @@ from numba import njit
 from zeroplay.games import dispatch
 from zeroplay.games.base import STATE_SIZE
 from zeroplay.search import rng as rng_mod
+from zeroplay.search.action_selection import (
+    GUMBEL,
+    PUCT,
+    choose_action,
+    draw,
+    improved_policy,
+    select_child,
+)
 from zeroplay.search.rollout import playout_with
-from zeroplay.search.tree import init_node, make_room, try_prove
+from zeroplay.search.tree import clear_root, init_node, make_room, try_prove
 
 UNIFORM, ROLLOUT = 0, 1  # compiled evaluator kinds
 
 
-class LeafBuffer(NamedTuple):
-    """Leaves handed to the evaluator; row ``i < count`` is leaf ``i`` of the batch."""
-
-    tree: np.ndarray  # (L,) int32: which tree
-    node: np.ndarray  # (L,) int32: which node
-    state: np.ndarray  # (L, STATE_SIZE) int64
-    planes: np.ndarray  # (L, planes, rows, cols) float32
-    legal: np.ndarray  # (L, actions) bool
-    priors: np.ndarray  # (L, actions) float32: scratch for compiled evaluators
-    values: np.ndarray  # (L,) float32: scratch for compiled evaluators
-
-
-def make_leaf_buffer(size: int, num_actions: int, plane_shape: tuple[int, ...]) -> LeafBuffer:
-    return LeafBuffer(
-        tree=np.zeros(size, dtype=np.int32),
-        node=np.zeros(size, dtype=np.int32),
-        state=np.zeros((size, STATE_SIZE), dtype=np.int64),
-        planes=np.zeros((size, *plane_shape), dtype=np.float32),
-        legal=np.zeros((size, num_actions), dtype=np.bool_),
-        priors=np.zeros((size, num_actions), dtype=np.float32),
-        values=np.zeros(size, dtype=np.float32),
-    )
-
-
 # ---- selection -----------------------------------------------------------------------------
-
-
-@njit(cache=True, inline="always")
-def select_child(tree, b, node, params) -> int:
-    """The child of ``node`` with the highest PUCT score, never a proven loss if avoidable."""
-    start = tree.first_child[b, node]
-    end = start + tree.num_children[b, node]
-    if tree.solved[b, node]:
-        # Only the root is walked through when solved: follow its best proven child.
-        best, best_key = start, -1e9
-        for child in range(start, end):
-            if tree.solved[b, child]:
-                key = tree.solved_value[b, child] * 1e6 + tree.visits[b, child]
-                if key > best_key:
-                    best, best_key = child, key
-        return best
-    parent_visits = tree.visits[b, node]
-    sqrt_visits = math.sqrt(max(parent_visits, 1))
-    fpu = params.fpu_value
-    if params.fpu_relative and parent_visits > 0:
-        # The parent's value for its side to move, reduced.
-        fpu += -tree.value_sum[b, node] / parent_visits
-    best, best_score = -1, -1e30
-    for child in range(start, end):
-        visits = tree.visits[b, child]
-        if tree.solved[b, child]:
-            if tree.solved_value[b, child] < 0:
-                continue  # a proven loss for the side to move here
-            q = float(tree.solved_value[b, child])
-        elif visits > 0:
-            q = tree.value_sum[b, child] / visits
-        else:
-            q = fpu
-        score = q + params.c_puct * tree.prior[b, child] * sqrt_visits / (1 + visits)
-        if score > best_score:
-            best, best_score = child, score
-    return best
 
 
 @njit(cache=True, inline="always")
@@ -124,15 +76,23 @@ def backup(tree, b, leaf, value, newly_solved, params) -> None:
 
 
 @njit(cache=True, inline="always")
-def _walk(tree, b, params) -> int:
-    """Descend from the root with virtual loss; return the node where the walk stops."""
+def _walk(rule, tree, gs, b, params, scores) -> int:
+    """Descend from the root by the rule's ``select_child`` to an unexpanded or proven node
+    (the root itself when unexpanded) and return it, the path carrying virtual loss."""
     node = 0
-    _add_virtual_loss(tree, b, node, params)
+    if rule == PUCT:
+        _add_virtual_loss(tree, b, node, params)
     while tree.first_child[b, node] >= 0:
         if node != 0 and tree.solved[b, node]:
             break
-        node = select_child(tree, b, node, params)
-        _add_virtual_loss(tree, b, node, params)
+        node = select_child(rule, tree, gs, b, node, params, scores)
+        if rule == PUCT:
+            _add_virtual_loss(tree, b, node, params)
+    if rule != PUCT:
+        step = node
+        while step >= 0:
+            _add_virtual_loss(tree, b, step, params)
+            step = tree.parent[b, step]
     return node
 
 
@@ -149,15 +109,21 @@ def hand_out(game_id, tree, b, leaf, leaves, row, encode_planes) -> None:
 
 
 @njit(cache=True)
-def select_leaves(game_id, tree, slots, targets, leaves_per_tree, params, leaves, encode_planes):
-    """Gather up to ``leaves_per_tree`` leaves from each tree ``b`` in ``slots`` that has not
-    yet finished ``targets[b]`` simulations. Returns how many leaves were written to
-    ``leaves``."""
+def select_leaves(game_id, rule, tree, gs, slots, targets, leaves_per_tree, params, leaves,
+                  encode_planes) -> int:
+    """Gather up to ``leaves_per_tree`` leaves (Gumbel: 1) from each tree ``b`` in ``slots``
+    that has not yet finished ``targets[b]`` simulations. Returns how many leaves were
+    written to ``leaves``."""
+    if rule == GUMBEL:
+        leaves_per_tree = 1  # the halving schedule is sequential
+    scores = np.empty(leaves.legal.shape[1], dtype=np.float64)  # the rules' scratch
     count = 0
     for b in slots:
         taken = 0
         while taken < leaves_per_tree and tree.simulations[b] + tree.in_flight[b] < targets[b]:
-            leaf = _walk(tree, b, params)
+            if rule == GUMBEL and tree.first_child[b, 0] >= 0 and not gs.drawn[b]:
+                draw(tree, gs, b, targets[b], params)
+            leaf = _walk(rule, tree, gs, b, params, scores)
             if tree.solved[b, leaf]:
                 # Terminal or proven: its exact value needs no evaluator.
                 backup(tree, b, leaf, -float(tree.solved_value[b, leaf]), False, params)
@@ -170,7 +136,7 @@ def select_leaves(game_id, tree, slots, targets, leaves_per_tree, params, leaves
             count += 1
             taken += 1
             if leaf == 0:
-                break  # the root itself is being expanded: nothing below it yet
+                break  # the root itself is being expanded (not a simulation): nothing below
             tree.in_flight[b] += 1
     return count
 
@@ -267,12 +233,13 @@ def evaluate_compiled(game_id, kind, tree, count, leaves) -> None:
 
 
 @njit(cache=True)
-def run_compiled(game_id, kind, tree, slots, targets, leaves_per_tree, params, leaves) -> None:
+def run_compiled(game_id, kind, rule, tree, gs, slots, targets, leaves_per_tree, params,
+                 leaves) -> None:
     """Search every tree ``b`` in ``slots`` to ``targets[b]`` simulations with a compiled
     evaluator."""
     while True:
-        count = select_leaves(game_id, tree, slots, targets, leaves_per_tree, params, leaves,
-                              False)
+        count = select_leaves(game_id, rule, tree, gs, slots, targets, leaves_per_tree, params,
+                              leaves, False)
         if count == 0:
             return
         evaluate_compiled(game_id, kind, tree, count, leaves)
@@ -283,83 +250,25 @@ def run_compiled(game_id, kind, tree, slots, targets, leaves_per_tree, params, l
 
 
 @njit(cache=True)
-def begin_search(tree, slots, noisy, params, simulations, num_actions) -> None:
-    """Reset the per-search counters, trim a kept subtree that would leave too little room
-    for ``simulations`` more, and arrange Dirichlet noise at the root of each tree ``b``
-    with ``noisy[b]``."""
+def begin_search(tree, gs, slots, noisy, fresh, params, simulations, num_actions) -> None:
+    """Start a search of each tree ``b`` in ``slots``: drop the kept subtree where
+    ``fresh[b]``, trim one that would leave too little room for ``simulations`` more, reset
+    the per-search counters and the Gumbel draw, and arrange Dirichlet noise at the root
+    where ``noisy[b]``."""
     needed = (simulations + 1) * num_actions  # the root and one leaf a simulation
     for b in slots:
+        if fresh[b]:
+            clear_root(tree, b)
         make_room(tree, b, needed)
         tree.simulations[b] = 0
         tree.in_flight[b] = 0
         tree.noise_pending[b] = False
+        gs.drawn[b] = False
         if noisy[b]:
             if tree.first_child[b, 0] >= 0:
                 _mix_root_noise(tree, b, params)  # a root kept from the last move (tree reuse)
             else:
                 tree.noise_pending[b] = True  # mixed in when the root is expanded
-
-
-@njit(cache=True)
-def choose_action(tree, b, temperature) -> int:
-    """The move to play from tree ``b``'s root, by visit counts.
-
-    A proven win is always taken; a proven loss never while another move exists. Temperature
-    0 plays the most visited move (ties at random), otherwise samples visits ** (1 / T).
-    """
-    start = tree.first_child[b, 0]
-    end = start + tree.num_children[b, 0]
-    has_win = False
-    has_non_loss = False
-    for child in range(start, end):
-        if tree.solved[b, child] and tree.solved_value[b, child] == 1:
-            has_win = True
-        if not (tree.solved[b, child] and tree.solved_value[b, child] == -1):
-            has_non_loss = True
-    candidates = np.zeros(end - start, dtype=np.bool_)
-    for child in range(start, end):
-        solved = tree.solved[b, child]
-        value = tree.solved_value[b, child]
-        if has_win:
-            candidates[child - start] = solved and value == 1
-        elif has_non_loss:
-            candidates[child - start] = not (solved and value == -1)
-        else:
-            candidates[child - start] = True
-    if temperature <= 0.0:
-        best_visits = -1
-        ties = 0
-        choice = start
-        for child in range(start, end):
-            if not candidates[child - start]:
-                continue
-            visits = tree.visits[b, child]
-            if visits > best_visits:
-                best_visits, ties, choice = visits, 1, child
-            elif visits == best_visits:
-                ties += 1
-                if rng_mod.below(tree.rng, b, ties) == 0:  # reservoir: uniform among ties
-                    choice = child
-        return tree.action[b, choice]
-    weights = np.zeros(end - start, dtype=np.float64)
-    total = 0.0
-    for child in range(start, end):
-        if candidates[child - start]:
-            weights[child - start] = float(tree.visits[b, child]) ** (1.0 / temperature)
-            total += weights[child - start]
-    if total <= 0.0:
-        for child in range(start, end):
-            weights[child - start] = 1.0 if candidates[child - start] else 0.0
-            total += weights[child - start]
-    pick = rng_mod.uniform(tree.rng, b) * total
-    for child in range(start, end):
-        pick -= weights[child - start]
-        if pick < 0.0 and candidates[child - start]:
-            return tree.action[b, child]
-    for child in range(end - 1, start - 1, -1):
-        if candidates[child - start]:
-            return tree.action[b, child]
-    return tree.action[b, start]
 
 
 @njit(cache=True)
@@ -384,13 +293,68 @@ def root_value(tree, b) -> float:
 
 
 @njit(cache=True)
-def root_outputs(tree, slots, temperatures, visits, values, proven, actions) -> None:
-    """The outcome of a search step for every tree in ``slots`` at once: root visit counts
-    by action, the root value (exact where proven), whether it is proven, and the move
-    chosen at ``temperatures[i]``."""
+def root_move_values(tree, b, out) -> None:
+    """Each root move's value for the root's side to move into ``out`` (by action): exact
+    where proven, else its search average; NaN where not visited."""
+    out[:] = np.nan
+    start = tree.first_child[b, 0]
+    if start < 0:
+        return
+    for child in range(start, start + tree.num_children[b, 0]):
+        if tree.solved[b, child]:  # stored for the side that moved into the child
+            out[tree.action[b, child]] = float(tree.solved_value[b, child])
+        elif tree.visits[b, child] > 0:
+            out[tree.action[b, child]] = tree.value_sum[b, child] / tree.visits[b, child]
+
+
+@njit(cache=True)
+def exact_policy(tree, b, out) -> bool:
+    """Where the root is proven won or drawn: the visit shares of the moves proven to keep
+    that result (uniform over them where none was visited) into ``out``, and True; else
+    ``out`` is 0 and False (a lost root's moves all lose alike)."""
+    out[:] = 0.0
+    if not tree.solved[b, 0] or -tree.solved_value[b, 0] < 0:
+        return False
+    result = -tree.solved_value[b, 0]  # for the side to move at the root
+    start = tree.first_child[b, 0]
+    if start < 0:
+        return False
+    keeping, total = 0, 0.0
+    for child in range(start, start + tree.num_children[b, 0]):
+        if tree.solved[b, child] and tree.solved_value[b, child] == result:
+            out[tree.action[b, child]] = tree.visits[b, child]
+            keeping += 1
+            total += tree.visits[b, child]
+    if keeping == 0:
+        return False
+    if total == 0.0:
+        for child in range(start, start + tree.num_children[b, 0]):
+            if tree.solved[b, child] and tree.solved_value[b, child] == result:
+                out[tree.action[b, child]] = 1.0
+        total = float(keeping)
+    for a in range(out.shape[0]):
+        out[a] /= total
+    return True
+
+
+@njit(cache=True)
+def read_roots(rule, tree, gs, slots, temperatures, params, out) -> None:
+    """Write row ``i`` of the ``SearchOutput`` ``out`` for tree ``slots[i]``, the move chosen
+    at ``temperatures[i]`` (the choice draws on the tree's random stream, as a move does)."""
     for i in range(slots.shape[0]):
         b = slots[i]
-        root_visits(tree, b, visits[i])
-        values[i] = root_value(tree, b)
-        proven[i] = tree.solved[b, 0]
-        actions[i] = choose_action(tree, b, temperatures[i])
+        root_visits(tree, b, out.visits[i])
+        out.value[i] = root_value(tree, b)
+        out.proven[i] = tree.solved[b, 0]
+        out.proven_value[i] = -tree.solved_value[b, 0] if tree.solved[b, 0] else 0
+        out.action[i] = choose_action(rule, tree, gs, b, temperatures[i], params)
+        if rule == GUMBEL:
+            improved_policy(tree, b, params, out.policy[i])
+        else:
+            total = 0
+            for a in range(out.visits.shape[1]):
+                total += out.visits[i, a]
+            for a in range(out.visits.shape[1]):
+                out.policy[i, a] = out.visits[i, a] / total if total > 0 else 0.0
+        out.has_exact_policy[i] = exact_policy(tree, b, out.exact_policy[i])
+        root_move_values(tree, b, out.move_values[i])
