@@ -1,15 +1,20 @@
-"""The configuration of a self-play run: typed dataclasses, stored as TOML in the run folder."""
+"""The configuration of a self-play run: typed dataclasses, stored as TOML in the run folder
+(read, checked and written by ``zeroplay.learn.settings_file``, as ``zeroplay pg``'s is)."""
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from zeroplay.learn import settings_file
+from zeroplay.learn.settings_file import ConfigError, apply_sections
+from zeroplay.learn.settings_file import typed_settings as typed_settings  # for the benchmarks
 from zeroplay.net.network import NetworkConfig
 from zeroplay.util.choices import SEARCH_MODES
 from zeroplay.util.errors import UserError
-from zeroplay.util.settings import SettingError, check_ranges, setting
+from zeroplay.util.settings import setting
+
+HEADER = "zeroplay run configuration (see README: 'Training: the run directory')"
 
 
 @dataclass(frozen=True)
@@ -140,68 +145,8 @@ SECTIONS = {"network": NetworkConfig, "selfplay": SelfPlayConfig,
             "evaluation": EvaluationConfig}
 
 
-class ConfigError(UserError):
-    """A configuration file with unknown keys or values of the wrong type."""
-
-
 def to_toml(config: RunConfig) -> str:
-    def value(v) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return f'"{v}"'
-        return repr(v)
-
-    lines = ["# zeroplay run configuration (see README: 'Training: the run directory')"]
-    for f in fields(config):
-        v = getattr(config, f.name)
-        if not is_dataclass(v):
-            lines.append(f"{f.name} = {value(v)}")
-    for name in SECTIONS:
-        lines.append(f"\n[{name}]")
-        for key, v in asdict(getattr(config, name)).items():
-            lines.append(f"{key} = {value(v)}")
-    return "\n".join(lines) + "\n"
-
-
-def typed_settings(cls: type, data: dict, where: str) -> dict:
-    """``data``'s settings checked against the dataclass ``cls``: an unknown name or a value
-    of the wrong type raises ``ConfigError`` naming ``where``; an integer given for a float
-    setting becomes a float."""
-    known = {f.name: f for f in fields(cls)}
-    out = {}
-    for key, v in data.items():
-        if key not in known:
-            raise ConfigError(f"{where}: unknown setting {key!r}")
-        default = getattr(cls(), key) if cls is not RunConfig else None
-        if isinstance(default, bool) and not isinstance(v, bool):
-            raise ConfigError(f"{where}.{key}: expected true or false")
-        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if default is not None and not isinstance(v, type(default)):
-            raise ConfigError(f"{where}.{key}: expected {type(default).__name__}, got {v!r}")
-        out[key] = v
-    return out
-
-
-def apply_sections(base, data: dict, sections: dict, where: str) -> tuple[dict, dict]:
-    """The changes to ``base`` (a frozen dataclass with ``sections`` and integer
-    ``iterations`` and ``seed``) that TOML-shaped ``data`` asks for, each name and type
-    checked (``ConfigError``), and what of ``data`` is left for the caller to check."""
-    data = dict(data)
-    changes: dict = {}
-    for name, cls in sections.items():
-        section = data.pop(name, {})
-        if not isinstance(section, dict):
-            raise ConfigError(f"[{name}] must be a table")
-        changes[name] = replace(getattr(base, name), **typed_settings(cls, section, name))
-    for key in ("iterations", "seed"):
-        if key in data:
-            v = data.pop(key)
-            if not isinstance(v, int) or isinstance(v, bool):
-                raise ConfigError(f"{key}: expected an integer, got {v!r}")
-            changes[key] = v
-    return changes, data
+    return settings_file.to_toml(config, SECTIONS, HEADER)
 
 
 def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
@@ -209,17 +154,13 @@ def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
     each checked for its name and type."""
     changes, data = apply_sections(base, data, SECTIONS, where)
     data.pop("game", None)
-    if data:
-        raise ConfigError(f"{where}: unknown setting {next(iter(data))!r}")
+    settings_file.refuse_unknown(data, where)
     return replace(base, **changes)
 
 
 def from_toml(text: str, game: str) -> RunConfig:
     """A configuration from TOML; unspecified settings take the game's defaults."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"not valid TOML: {error}") from None
+    data = settings_file.parse_toml(text)
     if data.get("game", game) != game:
         raise ConfigError(f"the configuration is for {data['game']}, not {game}")
     return validate(_apply(default_config(game), data, "configuration"))
@@ -231,12 +172,7 @@ def validate(config: RunConfig) -> RunConfig:
     from zeroplay.games import get_game
     from zeroplay.search.searcher import check_tree_fits
 
-    try:
-        check_ranges(config, "")
-        for name in SECTIONS:
-            check_ranges(getattr(config, name), f"[{name}] ")
-    except SettingError as error:
-        raise ConfigError(str(error)) from None
+    settings_file.check_all_ranges(config, SECTIONS)
     if config.selfplay.search not in SEARCH_MODES:
         raise ConfigError(f"[selfplay] search = {config.selfplay.search!r}: expected one of "
                           f"{', '.join(SEARCH_MODES)}")
@@ -272,10 +208,7 @@ def validate(config: RunConfig) -> RunConfig:
 
 
 def load_config_file(path: Path, game: str) -> RunConfig:
-    try:
-        text = Path(path).read_text()
-    except OSError as error:
-        raise ConfigError(f"{path}: {error.strerror}") from None
+    text = settings_file.read_text(path)
     try:
         return from_toml(text, game)
     except ConfigError as error:

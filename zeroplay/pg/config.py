@@ -1,17 +1,18 @@
 """The configuration of a policy-gradient run: typed dataclasses with checked ranges, stored
-as TOML in the run folder (``config.toml``), like ``zeroplay.learn.config`` for self-play."""
+as TOML in the run folder (``config.toml``), like ``zeroplay.learn.config`` for self-play and
+through the same loader (``zeroplay.learn.settings_file``)."""
 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from zeroplay.learn.config import ConfigError, apply_sections, typed_settings
+from zeroplay.learn import settings_file
 from zeroplay.net.network import NetworkConfig
 from zeroplay.util.errors import UserError
-from zeroplay.util.settings import SettingError, check_ranges, setting
+from zeroplay.util.settings import setting
 
 ALGORITHMS = ("reinforce", "a2c", "a3c", "ppo", "trpo", "alphago")
 BASELINES = ("none", "value")
@@ -141,23 +142,16 @@ def default_config(algo: str, game: str) -> PGConfig:
 def typed(cls: type, data: dict, where: str) -> dict:
     """``data``'s values checked against the types of ``cls``'s defaults (the check of
     ``zeroplay selfplay``'s configuration files), as ``PGConfigError``."""
-    try:
-        return typed_settings(cls, data, where)
-    except ConfigError as error:
-        raise PGConfigError(str(error)) from None
+    return settings_file.typed_settings(cls, data, where, PGConfigError)
 
 
 def apply_settings(base: PGConfig, data: dict, where: str) -> PGConfig:
     """``base`` with the TOML-shaped ``data`` (top-level keys and sections) applied."""
-    try:
-        changes, data = apply_sections(base, data, SECTIONS, where)
-    except ConfigError as error:
-        raise PGConfigError(str(error)) from None
+    changes, data = settings_file.apply_sections(base, data, SECTIONS, where, PGConfigError)
     for key in ("algo", "game"):
         if key in data and data.pop(key) != getattr(base, key):
             raise PGConfigError(f"{where}: {key} cannot change (it is {getattr(base, key)!r})")
-    if data:
-        raise PGConfigError(f"{where}: unknown setting {next(iter(data))!r}")
+    settings_file.refuse_unknown(data, where, PGConfigError)
     return replace(base, **changes)
 
 
@@ -179,12 +173,7 @@ def parse_assignment(text: str) -> dict:
 def validate(config: PGConfig) -> PGConfig:
     """Every setting within its range and every choice known; ``PGConfigError`` names the
     first offence."""
-    try:
-        check_ranges(config, "")
-        for name in SECTIONS:
-            check_ranges(getattr(config, name), f"[{name}] ")
-    except SettingError as error:
-        raise PGConfigError(str(error)) from None
+    settings_file.check_all_ranges(config, SECTIONS, PGConfigError)
     if config.algo not in ALGORITHMS:
         raise PGConfigError(f"algo {config.algo!r}: expected one of {', '.join(ALGORITHMS)}")
     if config.update.baseline not in BASELINES:
@@ -194,26 +183,13 @@ def validate(config: PGConfig) -> PGConfig:
 
 
 def to_toml(config: PGConfig) -> str:
-    def value(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        return f'"{v}"' if isinstance(v, str) else repr(v)
-
-    lines = ["# zeroplay pg run configuration (see README: 'zeroplay pg')"]
-    lines += [f"{f.name} = {value(getattr(config, f.name))}" for f in fields(config)
-              if f.name not in SECTIONS]
-    for name in SECTIONS:
-        lines.append(f"\n[{name}]")
-        lines += [f"{key} = {value(v)}" for key, v in asdict(getattr(config, name)).items()]
-    return "\n".join(lines) + "\n"
+    return settings_file.to_toml(config, SECTIONS, "zeroplay pg run configuration (see README: "
+                                 "'zeroplay pg')")
 
 
 def from_toml(text: str, where: str = "configuration") -> PGConfig:
     """A configuration from TOML (``algo`` and ``game`` required; the rest default)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise PGConfigError(f"{where}: not valid TOML: {error}") from None
+    data = settings_file.parse_toml(text, PGConfigError, where)
     algo, game = data.get("algo"), data.get("game")
     if not isinstance(algo, str) or not isinstance(game, str):
         raise PGConfigError(f"{where}: needs algo and game")
@@ -222,9 +198,5 @@ def from_toml(text: str, where: str = "configuration") -> PGConfig:
 
 def load_config_file(path: Path) -> dict:
     """A TOML file's settings (TOML-shaped data), for a new run."""
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except OSError as error:
-        raise PGConfigError(f"{path}: {error.strerror}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise PGConfigError(f"{path}: not valid TOML: {error}") from None
+    return settings_file.parse_toml(settings_file.read_text(path, PGConfigError),
+                                    PGConfigError, str(path))
