@@ -225,7 +225,7 @@ def test_sample_files_and_legacy_buffers_load(tmp_path):
     samples, _ = play_games(TICTACTOE, NetworkEvaluator(net), TINY.selfplay, seed=0)
     write_samples(tmp_path / "new.npz", samples)
     loaded = read_samples(tmp_path / "new.npz")
-    for name in samples.FIELDS:
+    for name in samples.field_names():
         assert np.array_equal(getattr(loaded, name), getattr(samples, name)), name
     # The one-file buffer of earlier runs, with and without search values: split into
     # its iterations by the generation column.

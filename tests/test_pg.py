@@ -183,7 +183,7 @@ def test_games_against_the_pool_are_recorded_from_the_learner_side():
     assert (final == 1).sum() == outcomes.wins and (final == -1).sum() == outcomes.losses
     # the learner moves first in even games (even plies) and second in odd ones (odd plies)
     game_of = np.concatenate([[0], np.cumsum(batch.dones)[:-1]])
-    assert np.array_equal(batch.plies % 2, game_of % 2)
+    assert np.array_equal(batch.ply % 2, game_of % 2)
     assert batch.legal[np.arange(len(batch)), batch.actions].all()
     assert np.allclose(np.exp(batch.log_probs).sum(axis=1), 1.0, atol=1e-5)
     assert (batch.log_probs[~batch.legal] < -1e8).all()

@@ -29,7 +29,8 @@ from zeroplay.learn.config import (
 )
 from zeroplay.learn.replay import ReplayBuffer, read_samples, window_size
 from zeroplay.learn.run import Run, chained_elo, promotes
-from zeroplay.learn.selfplay import Samples, play_games
+from zeroplay.learn.samples import Samples
+from zeroplay.learn.selfplay import play_games
 from zeroplay.learn.training import learning_rate
 from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 from zeroplay.play.arena import match_result
@@ -39,10 +40,10 @@ from zeroplay.search.searcher import Searcher
 
 def fake_samples(rows: int, games: int = 1) -> Samples:
     n = rows
-    return Samples(np.zeros((n, 2, 3, 3), np.float32), np.ones((n, 9), np.bool_),
-                   np.full((n, 9), 1 / 9, np.float32), np.zeros(n, np.float32),
-                   np.zeros(n, np.int16), np.zeros(n, np.float32),
-                   (np.arange(n) * games // n).astype(np.int32))
+    return Samples(planes=np.zeros((n, 2, 3, 3), np.float32), legal=np.ones((n, 9), np.bool_),
+                   policy=np.full((n, 9), 1 / 9, np.float32), value=np.zeros(n, np.float32),
+                   ply=np.zeros(n, np.int16), search_value=np.zeros(n, np.float32),
+                   game=(np.arange(n) * games // n).astype(np.int32))
 
 
 # ---- the replay buffer -----------------------------------------------------------------
@@ -294,7 +295,7 @@ def assert_same(a: dict, b: dict) -> None:
     assert a["metrics"] == b["metrics"]
     assert a["rows"].keys() == b["rows"].keys()
     for i in a["rows"]:
-        for name in Samples.FIELDS:
+        for name in Samples.field_names():
             assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
     for which in ("best", "last"):
         for key, tensor in a[which].items():
@@ -398,7 +399,7 @@ def test_a_run_folder_of_the_old_layout_resumes_and_is_converted(tmp_path):
     # generation column, optimizer.pt, a state.json naming neither.
     samples = read_samples(folder / "samples" / "0001.npz")
     np.savez(folder / "replay.npz", generation=np.ones(len(samples), dtype=np.int32),
-             **{name: getattr(samples, name) for name in Samples.FIELDS if name != "game"})
+             **{name: getattr(samples, name) for name in Samples.field_names() if name != "game"})
     (folder / "optimizer_0001.pt").rename(folder / "optimizer.pt")
     (folder / "samples" / "0001.npz").unlink()
     state = json.loads((folder / "state.json").read_text())

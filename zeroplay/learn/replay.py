@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.learn.selfplay import Samples
+from zeroplay.learn.samples import Samples
 from zeroplay.util.files import atomic_write_bytes
 
 SAMPLES_FOLDER = "samples"
@@ -42,7 +42,7 @@ def held_out_rows(samples: Samples, every: int) -> np.ndarray:
 
 def write_samples(path: Path, samples: Samples) -> None:
     def write(handle):
-        np.savez(handle, **{name: getattr(samples, name) for name in Samples.FIELDS})
+        np.savez(handle, **{name: getattr(samples, name) for name in Samples.field_names()})
     atomic_write_bytes(path, write)
 
 
@@ -56,8 +56,9 @@ def _from_arrays(data) -> Samples:
     # Files written before search values / game indices were recorded.
     search_value = data["search_value"] if "search_value" in data else data["value"]
     game = data["game"] if "game" in data else np.zeros(n, dtype=np.int32)
-    return Samples(data["planes"], data["legal"], data["policy"], data["value"],
-                   data["ply"], search_value, game)
+    return Samples(planes=data["planes"], legal=data["legal"], ply=data["ply"],
+                   policy=data["policy"], value=data["value"], search_value=search_value,
+                   game=game)
 
 
 @dataclass

@@ -11,45 +11,10 @@ import numpy as np
 from zeroplay.games import STATE_SIZE, Game
 from zeroplay.games.base import PLY
 from zeroplay.learn.config import SelfPlayConfig
+from zeroplay.learn.samples import Samples
 from zeroplay.search.cache import CachedEvaluator
 from zeroplay.search.config import SearchConfig
 from zeroplay.search.searcher import Searcher
-
-
-@dataclass
-class Samples:
-    """Training targets: input planes, legal masks, search policies, value targets (the
-    outcome), plies, the root search's value (training can mix it into the value target)
-    and the game each sample came from."""
-
-    planes: np.ndarray  # (n, planes, rows, cols) float32
-    legal: np.ndarray  # (n, actions) bool
-    policy: np.ndarray  # (n, actions) float32
-    value: np.ndarray  # (n,) float32: final result from that position's side to move
-    ply: np.ndarray  # (n,) int16
-    search_value: np.ndarray  # (n,) float32: root value (the proven one where solved)
-    game: np.ndarray  # (n,) int32: the game it came from (its index in its iteration)
-
-    FIELDS = ("planes", "legal", "policy", "value", "ply", "search_value", "game")
-
-    def __len__(self) -> int:
-        return len(self.value)
-
-    def select(self, rows: np.ndarray) -> Samples:
-        return Samples(*(getattr(self, f)[rows] for f in Samples.FIELDS))
-
-    @staticmethod
-    def concat(parts: list[Samples]) -> Samples:
-        return Samples(*(np.concatenate([getattr(p, f) for p in parts])
-                         for f in Samples.FIELDS))
-
-    @staticmethod
-    def empty(game: Game) -> Samples:
-        return Samples(np.zeros((0, game.num_planes, *game.board_shape), dtype=np.float32),
-                       np.zeros((0, game.num_actions), dtype=np.bool_),
-                       np.zeros((0, game.num_actions), dtype=np.float32),
-                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int16),
-                       np.zeros(0, dtype=np.float32), np.zeros(0, dtype=np.int32))
 
 
 @dataclass
@@ -103,9 +68,10 @@ def game_samples(game: Game, index: int, history: list, winner: int,
                         for p in players], dtype=np.float32)
     search_value = np.array(values, dtype=np.float32)
     outcome[:before_random] = search_value[:before_random]
-    return Samples(np.stack(planes), np.stack(legal), np.stack(policy), outcome,
-                   np.array(plies, dtype=np.int16), search_value,
-                   np.full(len(outcome), index, dtype=np.int32))
+    return Samples(planes=np.stack(planes), legal=np.stack(legal),
+                   ply=np.array(plies, dtype=np.int16), policy=np.stack(policy),
+                   value=outcome, search_value=search_value,
+                   game=np.full(len(outcome), index, dtype=np.int32))
 
 
 def random_opening(game: Game, plies: int, rng: np.random.Generator) -> np.ndarray:

@@ -10,7 +10,7 @@ import torch
 
 from zeroplay.games import Game
 from zeroplay.learn.config import TrainingConfig
-from zeroplay.learn.selfplay import Samples
+from zeroplay.learn.samples import Samples
 from zeroplay.net.network import PolicyValueNet, masked_log_softmax, memory_format_for
 
 

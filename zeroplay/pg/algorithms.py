@@ -19,10 +19,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from zeroplay.learn.samples import Trajectories
 from zeroplay.net.network import PolicyValueNet, masked_log_softmax
 from zeroplay.pg import losses
 from zeroplay.pg.config import PGConfig
-from zeroplay.pg.rollouts import Trajectories
 
 
 def refresh_batchnorm(net: PolicyValueNet, planes: np.ndarray, momentum: float | None) -> None:

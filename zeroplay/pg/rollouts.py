@@ -16,36 +16,8 @@ import torch
 
 from zeroplay.games import Game
 from zeroplay.games.base import PLY
+from zeroplay.learn.samples import Trajectories
 from zeroplay.net.network import PolicyValueNet, masked_log_softmax
-
-
-@dataclass
-class Trajectories:
-    """The learner's steps, game after game, each game's steps in order."""
-
-    planes: np.ndarray  # (n, planes, rows, cols) float32
-    legal: np.ndarray  # (n, actions) bool
-    actions: np.ndarray  # (n,) int64
-    log_probs: np.ndarray  # (n, actions) float32: the sampling policy, masked
-    values: np.ndarray  # (n,) float32: the value head when the move was sampled
-    rewards: np.ndarray  # (n,) float32
-    dones: np.ndarray  # (n,) bool: the learner's last step of its game
-    plies: np.ndarray  # (n,) int16
-
-    FIELDS = ("planes", "legal", "actions", "log_probs", "values", "rewards", "dones",
-              "plies")
-
-    def __len__(self) -> int:
-        return len(self.actions)
-
-    @staticmethod
-    def concat(parts: list[Trajectories]) -> Trajectories:
-        return Trajectories(*(np.concatenate([getattr(p, f) for p in parts])
-                              for f in Trajectories.FIELDS))
-
-    @property
-    def taken_log_probs(self) -> np.ndarray:
-        return self.log_probs[np.arange(len(self)), self.actions]
 
 
 @dataclass
@@ -190,7 +162,8 @@ def _trajectories(steps: list[list[tuple]], final_rewards: np.ndarray) -> Trajec
     dones[ends] = True
     rewards[ends] = final_rewards
     planes, legal, actions, log_probs, values, plies = zip(*rows, strict=True)
-    return Trajectories(np.stack(planes), np.stack(legal), np.array(actions, dtype=np.int64),
-                        np.stack(log_probs).astype(np.float32),
-                        np.array(values, dtype=np.float32), rewards, dones,
-                        np.array(plies, dtype=np.int16))
+    return Trajectories(planes=np.stack(planes), legal=np.stack(legal),
+                        ply=np.array(plies, dtype=np.int16),
+                        actions=np.array(actions, dtype=np.int64),
+                        log_probs=np.stack(log_probs).astype(np.float32),
+                        values=np.array(values, dtype=np.float32), rewards=rewards, dones=dones)
