@@ -4,6 +4,7 @@ with Ray actors in which one actor dies as under kill -9 in the middle of a batc
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import signal
@@ -24,11 +25,9 @@ from zeroplay.learn.actors import (
     ActorError,
     ActorSettings,
     Batch,
+    BatchCollector,
     Delivery,
-    ProcessActors,
     SelfPlayWorker,
-    _actor_process,
-    _Collector,
     batch_seed,
     merge_deliveries,
 )
@@ -40,8 +39,10 @@ from zeroplay.learn.config import (
     TrainingConfig,
     to_toml,
 )
+from zeroplay.learn.process_actors import ProcessActors, actor_loop
 from zeroplay.learn.replay import held_out_rows, read_samples
-from zeroplay.learn.selfplay import Samples, SelfPlayStats
+from zeroplay.learn.samples import Samples
+from zeroplay.learn.selfplay import SelfPlayStats
 from zeroplay.net.checkpoint import save_checkpoint
 from zeroplay.net.network import NetworkConfig, PolicyValueNet
 
@@ -55,6 +56,45 @@ RUN = RunConfig(
     gating=GatingConfig(games=0, always_promote=True),
     evaluation=EvaluationConfig(ground_truth_every=0),
 )
+
+
+def imports_within(package: Path, prefix: str) -> dict[str, set[str]]:
+    """Each module of ``package`` and the modules of it that it imports anywhere (inside
+    functions too: an import there still ties the two modules together)."""
+    graph: dict[str, set[str]] = {}
+    for path in package.glob("*.py"):
+        name = f"{prefix}.{path.stem}"
+        graph[name] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            graph[name] |= {t for t in targets if t.startswith(prefix + ".")}
+    return {name: {t for t in targets if t in graph and t != name}
+            for name, targets in graph.items()}
+
+
+def test_the_actor_back_ends_and_their_interface_import_no_circle():
+    # The interface (actors.py) used to import the Ray back-end inside make_actors while
+    # the Ray back-end imported the interface: a circle that any import order can trip.
+    graph = imports_within(Path(actors_module.__file__).parent, "zeroplay.learn")
+    assert graph["zeroplay.learn.actors"].isdisjoint(
+        {"zeroplay.learn.ray_actors", "zeroplay.learn.process_actors",
+         "zeroplay.learn.backends"})
+    finished: set[str] = set()
+
+    def visit(module: str, path: tuple[str, ...]) -> None:
+        assert module not in path, " -> ".join([*path, module])
+        if module not in finished:
+            for target in sorted(graph[module]):
+                visit(target, (*path, module))
+            finished.add(module)
+
+    for module in sorted(graph):
+        visit(module, ())
 
 
 def checkpoint(path: Path, seed: int) -> Path:
@@ -88,7 +128,7 @@ def assert_same_samples(a: Samples, b: Samples) -> None:
 def test_an_actor_plays_each_batch_with_the_network_and_seed_it_is_sent(tmp_path):
     first, second = checkpoint(tmp_path / "a.pt", 1), checkpoint(tmp_path / "b.pt", 2)
     ours, theirs = Pipe(duplex=True)
-    actor = threading.Thread(target=_actor_process, args=(
+    actor = threading.Thread(target=actor_loop, args=(
         theirs, 0, 0, "tictactoe", SELFPLAY, 6, "cpu", "float32", torch.get_num_threads()))
     actor.start()
     replies = []
@@ -107,7 +147,7 @@ def test_an_actor_plays_each_batch_with_the_network_and_seed_it_is_sent(tmp_path
 
 def test_an_actor_that_cannot_start_says_why_in_one_message():
     ours, theirs = Pipe(duplex=True)
-    _actor_process(theirs, 3, 0, "tictactoe", SELFPLAY, 6, "no-such-device", "float32", 1)
+    actor_loop(theirs, 3, 0, "tictactoe", SELFPLAY, 6, "no-such-device", "float32", 1)
     kind, message = ours.recv()
     assert kind == "error" and message.startswith("actor 3 cannot start")
 
@@ -115,11 +155,12 @@ def test_an_actor_that_cannot_start_says_why_in_one_message():
 def _delivery(actor: int, games: int, generation: int = 0) -> Delivery:
     per_game = 3
     n = games * per_game
-    samples = Samples(np.zeros((n, 2, 3, 3), np.float32), np.ones((n, 9), np.bool_),
-                      np.full((n, 9), 1 / 9, np.float32), np.tile([1.0, -1.0, 1.0], games),
-                      np.tile(np.arange(per_game, dtype=np.int16), games),
-                      np.zeros(n, np.float32), np.repeat(np.arange(games, dtype=np.int32),
-                                                         per_game))
+    samples = Samples(planes=np.zeros((n, 2, 3, 3), np.float32), legal=np.ones((n, 9), np.bool_),
+                      policy=np.full((n, 9), 1 / 9, np.float32),
+                      value=np.tile([1.0, -1.0, 1.0], games),
+                      ply=np.tile(np.arange(per_game, dtype=np.int16), games),
+                      search_value=np.zeros(n, np.float32),
+                      game=np.repeat(np.arange(games, dtype=np.int32), per_game))
     stats = SelfPlayStats(games=games, positions=n, seconds=1.0, inference_seconds=0.5,
                           search_seconds=0.25, wins_first=games, draws=0, wins_second=0,
                           resignations=0, false_resignations=0, would_resign=0, moves=n)
@@ -140,7 +181,7 @@ def _batch(iteration: int, index: int) -> Batch:
 
 
 def test_collect_takes_exactly_its_iterations_batches_in_order_whenever_they_come():
-    collector = _Collector(batch_games=4, batches=2, run_seed=0)
+    collector = BatchCollector(batch_games=4, batches=2, run_seed=0)
     assert collector.plan(1, 0) and collector.plan(2, 0) and not collector.plan(1, 5)
     taken = [collector.take() for _ in range(4)]
     assert [b.key for b in taken] == [(1, 0), (1, 1), (2, 0), (2, 1)] and not collector.take()
@@ -158,7 +199,7 @@ def test_collect_takes_exactly_its_iterations_batches_in_order_whenever_they_com
 
 
 def test_a_batch_whose_actor_missed_its_deadline_gets_twice_the_time_next():
-    collector = _Collector(batch_games=4, batches=1, run_seed=0)
+    collector = BatchCollector(batch_games=4, batches=1, run_seed=0)
     assert collector.deadline(_batch(1, 0), fresh=False) == actors_module.MIN_DEADLINE_SECONDS
     collector.deliver(_batch(9, 0), _delivery(0, 4), 30.0)  # unplanned: only timed
     slow = actors_module.DEADLINE_FACTOR * 30.0
@@ -167,11 +208,11 @@ def test_a_batch_whose_actor_missed_its_deadline_gets_twice_the_time_next():
     collector.give_back(collector.take(), missed_deadline=True)
     assert collector.deadline(_batch(1, 0), fresh=True) == 2 * (
         slow + actors_module.STARTUP_SECONDS)
-    assert _Collector(4, 1, 0, timeout=2.0).deadline(_batch(1, 0), fresh=False) == 2.0
+    assert BatchCollector(4, 1, 0, timeout=2.0).deadline(_batch(1, 0), fresh=False) == 2.0
 
 
 def test_actors_that_keep_dying_stop_the_run_with_one_line():
-    collector = _Collector(batch_games=1, batches=1, run_seed=0)
+    collector = BatchCollector(batch_games=1, batches=1, run_seed=0)
     collector.plan(1, 0)
     assert collector.died(0, 1, delivered=True)
     for _ in range(actors_module.MAX_FRUITLESS_STARTS - 1):

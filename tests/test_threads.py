@@ -13,8 +13,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from zeroplay.learn.actors import ActorSettings, ProcessActors
+from zeroplay.learn.actors import ActorSettings
 from zeroplay.learn.config import SelfPlayConfig
+from zeroplay.learn.process_actors import ProcessActors
 from zeroplay.util import threads
 from zeroplay.util.errors import UserError
 

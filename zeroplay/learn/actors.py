@@ -6,10 +6,14 @@ they are to be played with, and takes them when it needs them (``collect``). The
 
 * ``InProcessActors``: the learner's own process plays the games between training phases:
   self-play and training alternate (the default; what the tests use).
-* ``ProcessActors``: N local processes, each with its own copy of the network, playing while
-  the learner trains (``zeroplay selfplay --workers N``).
+* ``ProcessActors`` (``zeroplay.learn.process_actors``): N local processes, each with its own
+  copy of the network, playing while the learner trains (``zeroplay selfplay --workers N``).
 * ``RayActors`` (``zeroplay.learn.ray_actors``): the same as Ray actors, on this machine or on a
   cluster (``--ray [ADDRESS]``).
+
+All three are ``ActorBackend``s; ``zeroplay.learn.backends.make_actors`` picks one. This
+module is the interface and what the remote back-ends share (``RemoteActors``: the batches,
+the slots, deadlines and deaths); it imports neither of them.
 
 Remote actors play an iteration's games as a fixed list of batches, each with its own seed
 and the network the learner named for that iteration, and a batch is delivered only when all
@@ -23,17 +27,15 @@ never counted twice).
 from __future__ import annotations
 
 import bisect
-import contextlib
 import math
-import multiprocessing
 import os
-import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from multiprocessing.connection import Connection, wait
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -41,11 +43,11 @@ from tqdm import tqdm
 
 from zeroplay.games import get_game
 from zeroplay.learn.config import SelfPlayConfig
-from zeroplay.learn.selfplay import Samples, SelfPlayStats, play_games
+from zeroplay.learn.samples import Samples
+from zeroplay.learn.selfplay import SelfPlayStats, play_games
 from zeroplay.net.checkpoint import load_checkpoint
 from zeroplay.net.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.util.errors import UserError
-from zeroplay.util.threads import prepare_child_processes
 
 
 class ActorError(UserError):
@@ -150,7 +152,9 @@ def crash_point(slot: int, start: int, batch: int):
     return lambda: os._exit(137)  # no cleanup, no flush: what kill -9 leaves
 
 
-def _garble_point(slot: int, start: int, batch: int) -> str | None:
+def garble_point(slot: int, start: int, batch: int) -> str | None:
+    """The test hook's garbling for this batch of the slot's actor ``start``: "bytes",
+    "type" or None."""
     for spec in filter(None, os.environ.get(ACTOR_GARBLE_AT_ENV, "").split(",")):
         where, _, kind = spec.rpartition(":")
         if where == f"{slot}:{start}:{batch}":
@@ -158,7 +162,8 @@ def _garble_point(slot: int, start: int, batch: int) -> str | None:
     return None
 
 
-def _delay(role: str) -> float:
+def delay(role: str) -> float:
+    """The test hook's seconds of delay for ``role`` ("actor" or "learner"; 0 when unset)."""
     spec = os.environ.get(ACTOR_DELAY_ENV, "")
     who, _, seconds = spec.partition(":")
     return float(seconds) if who == role else 0.0
@@ -222,6 +227,27 @@ def actor_summary(deliveries: list[Delivery], iteration: int) -> list[dict]:
     return [rows[slot] for slot in sorted(rows)]
 
 
+class ActorBackend(Protocol):
+    """What ``zeroplay.learn.run.Run`` asks of whoever plays its games (``make_actors`` in
+    ``zeroplay.learn.backends`` picks one): ``plan`` orders an iteration's games with a
+    generation's network, ``collect`` waits for them, ``take_events`` reports the actors
+    lost since it was last asked, ``close`` stops them. ``remote`` says whether the games
+    are played elsewhere while the learner trains; ``lag`` how many iterations behind the
+    newest network the planned one is."""
+
+    remote: bool
+    lag: int
+
+    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None: ...
+
+    def collect(self, iteration: int, seed: int,
+                on_game_end: Callable[[], None] | None = None) -> list[Delivery]: ...
+
+    def take_events(self) -> list[ActorEvent]: ...
+
+    def close(self) -> None: ...
+
+
 class InProcessActors:
     """Self-play in the learner's process: an iteration's games are played when it asks for
     them, with the network planned for it (self-play and training alternate)."""
@@ -278,7 +304,7 @@ class ActorDeaths:
         return events
 
 
-class _Collector(ActorDeaths):
+class BatchCollector(ActorDeaths):
     """The learner's side of remote actors: the batches planned and not yet played (in
     order), those delivered, and the record of deaths and replacements. Batches are keyed by
     (iteration, index): a second delivery of one, or one of an iteration already taken, is
@@ -384,9 +410,37 @@ class _Collector(ActorDeaths):
                 return deliveries
 
 
+
+@dataclass(eq=False)
+class ActorSlot:
+    """One remote actor as the learner sees it: its slot, how many actors held the slot
+    before it, and the batch it is playing with that batch's deadline. Each back-end adds
+    its handle on the actor."""
+
+    slot: int
+    start: int  # how many actors this slot had before
+    delivered: bool = False
+    batch: Batch | None = None  # the batch it is playing
+    sent: float = 0.0  # when it was given it (time.monotonic)
+    deadline: float = field(default=math.inf)
+
+
+def lost_because(reason: str, exitcode: int | None, detail: str | None) -> str:
+    """How an actor was lost, in the words of its one-line report."""
+    return {"exited": f"died (exit code {exitcode})",
+            "silent": f"sent nothing by its deadline ({detail}); killed",
+            "garbled": f"sent a garbled message ({detail}); killed",
+            "lost": f"lost ({detail})"}[reason]
+
+
 class RemoteActors:
     """What local processes and Ray actors share: the plan of batches and their deliveries,
-    kept in the background, and the one line that reports each actor lost."""
+    kept in the background, the slots (started, given batches with deadlines, delivering,
+    killed when silent, replaced when lost) and the one line that reports each actor lost.
+    A back-end starts (``_spawn``), feeds (``_send``) and kills (``_kill``) its actors,
+    holds the networks planned (``_hold_network``, ``_drop_networks``), and runs a thread
+    that hands what its actors return to ``_deliver`` or ``_replace`` and calls
+    ``_end_round`` between waits."""
 
     remote = True
     # Iteration k's games are played with the best network after iteration k - 2, so that
@@ -401,8 +455,9 @@ class RemoteActors:
         # games in one batch: by default the iteration's, shared out among the actors
         self.games = settings.games or -(-selfplay.games_per_iteration // count)
         batches = -(-selfplay.games_per_iteration // self.games)
-        self.collector = _Collector(self.games, batches, run_seed, settings.timeout)
+        self.collector = BatchCollector(self.games, batches, run_seed, settings.timeout)
         self.starts: dict[int, int] = {}  # actors started in each slot so far
+        self.actors: dict[int, ActorSlot] = {}  # the live actor of each slot
         self.lock = threading.RLock()
         self.closing = threading.Event()
 
@@ -414,10 +469,11 @@ class RemoteActors:
             if self.collector.plan(iteration, generation):
                 self._assign()
 
-    def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
+    def collect(self, iteration: int, seed: int,
+                on_game_end: Callable[[], None] | None = None) -> list[Delivery]:
         """The games of an iteration ordered before (``seed`` is the in-process actors':
         remote ones play each batch with its own)."""
-        time.sleep(_delay("learner"))
+        time.sleep(delay("learner"))
         deliveries = self.collector.collect(iteration, on_game_end)
         with self.lock:
             self._drop_networks(self.collector.generations())
@@ -426,26 +482,15 @@ class RemoteActors:
     def take_events(self) -> list[ActorEvent]:
         return self.collector.take_events()
 
-    def _lost(self, slot: int, exitcode: int | None, delivered: bool, reason: str,
-              why: str) -> bool:
-        """Record an actor lost and say so in one line; True when it is to be replaced."""
-        replaced = self.collector.died(slot, exitcode, delivered, reason)
-        tqdm.write(f"zeroplay: actor {slot} {why}; "
-                   + ("replaced, its batch to be played again" if replaced else "not replaced"),
-                   file=sys.stderr)
-        return replaced
-
-    # What the backends do: hold a generation's network, let go of those no longer
-    # planned, and give the next batches to idle actors (called with the lock held).
-    def _hold_network(self, generation: int, checkpoint: Path) -> None:
-        raise NotImplementedError
-
-    def _drop_networks(self, keep: set[int]) -> None:
-        raise NotImplementedError
+    # ---- the slots ------------------------------------------------------------------------
+    def _start(self, slot: int) -> None:
+        start = self.starts.get(slot, 0)
+        self.starts[slot] = start + 1
+        self.actors[slot] = self._spawn(slot, start)
 
     def _assign(self) -> None:
         """Give each idle actor the next batch of the plan, with its deadline (under the
-        lock; ``self.actors`` is the back-end's)."""
+        lock)."""
         for actor in self.actors.values():
             if actor.batch is not None:
                 continue
@@ -457,210 +502,73 @@ class RemoteActors:
             actor.deadline = now + self.collector.deadline(batch, fresh=not actor.delivered)
             self._send(actor, batch)
 
-    def _send(self, actor, batch) -> None:
-        """Hand ``batch`` to ``actor`` (the back-end's way)."""
-        raise NotImplementedError
+    def _deliver(self, actor: ActorSlot, generation: int, samples: Samples,
+                 stats: SelfPlayStats) -> None:
+        """Keep the batch ``actor`` played and give it the next."""
+        with self.lock:
+            batch, actor.batch, actor.delivered = actor.batch, None, True
+            self.collector.deliver(batch, Delivery(actor.slot, generation, samples, stats),
+                                   time.monotonic() - actor.sent)
+            self._assign()
 
-
-def _actor_process(conn: Connection, slot: int, start: int, game_name: str,
-                   selfplay: SelfPlayConfig, games: int, device: str, precision: str,
-                   threads: int) -> None:
-    """A local actor: play each batch ``conn`` names, with the network it names, and send
-    it back; stop on "stop" or when the learner is gone."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the learner's to handle
-    try:
-        worker = SelfPlayWorker(game_name, selfplay, games, device, precision, threads)
-    except Exception as error:  # a bad device, say: one line for the learner to report
-        conn.send(("error", f"actor {slot} cannot start: {error}"))
-        return
-    played = 0
-    delay = _delay("actor")
-    try:
-        while True:
-            message = conn.recv()
-            if message[0] == "stop":
-                return
-            _, iteration, index, generation, checkpoint, seed = message
-            worker.set_network(generation, checkpoint)
-            time.sleep(delay)
-            garble = _garble_point(slot, start, played)
-            if garble == "bytes":
-                conn.send_bytes(b"\x80\x05not a pickle")
-            elif garble == "type":
-                conn.send(("games", iteration, index, generation, "samples", "stats"))
-            else:
-                generation, samples, stats = worker.play(seed, crash_point(slot, start, played))
-                conn.send(("games", iteration, index, generation, samples, stats))
-            played += 1
-    except (EOFError, BrokenPipeError, ConnectionResetError):
-        return  # the learner has gone
-
-
-@dataclass(eq=False)
-class _LocalActor:
-    slot: int
-    start: int  # how many actors this slot had before
-    process: multiprocessing.Process
-    conn: Connection
-    delivered: bool = False
-    batch: Batch | None = None  # the batch it is playing
-    sent: float = 0.0  # when it was given it (time.monotonic)
-    deadline: float = field(default=math.inf)
-
-
-class ProcessActors(RemoteActors):
-    """``workers`` local actor processes (spawned: a clean torch and numba in each)."""
-
-    def __init__(self, workers: int, game_name: str, selfplay: SelfPlayConfig,
-                 settings: ActorSettings, precision: str, run_seed: int):
-        super().__init__(settings, selfplay, workers, run_seed)
-        self.game = get_game(game_name)
-        self.selfplay = selfplay
-        self.precision = precision
-        self.context = multiprocessing.get_context("spawn")
-        self.checkpoints: dict[int, str] = {}  # generation -> its checkpoint's path
-        prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
-        self.actors: dict[int, _LocalActor] = {}
-        for slot in range(workers):
-            self._start(slot)
-        self.receiver = threading.Thread(target=self._receive, daemon=True,
-                                         name="zeroplay-actors")
-        self.receiver.start()
-
-    def _start(self, slot: int) -> None:
-        start = self.starts.get(slot, 0)
-        self.starts[slot] = start + 1
-        ours, theirs = self.context.Pipe(duplex=True)
-        process = self.context.Process(
-            target=_actor_process, name=f"zeroplay-actor-{slot}", daemon=True,
-            args=(theirs, slot, start, self.game.name, self.selfplay, self.games,
-                  self.settings.device, self.precision, self.settings.threads))
-        process.start()
-        theirs.close()
-        self.actors[slot] = _LocalActor(slot, start, process, ours)
-
-    def _hold_network(self, generation: int, checkpoint: Path) -> None:
-        self.checkpoints[generation] = str(checkpoint)
-
-    def _drop_networks(self, keep: set[int]) -> None:
-        self.checkpoints = {g: path for g, path in self.checkpoints.items() if g in keep}
-
-    def _send(self, actor: _LocalActor, batch) -> None:
-        # One that is dead: its sentinel says so, and its batch goes back then.
-        with contextlib.suppress(OSError):
-            actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
-                             self.checkpoints[batch.generation], batch.seed))
-
-    def _receive(self) -> None:
-        """Take the actors' batches, give them new ones, and replace the dead, the silent
-        and the garbled (a thread)."""
-        while not self.closing.is_set():
-            with self.lock:
-                by_handle = {}
-                for actor in self.actors.values():
-                    by_handle[actor.conn] = actor
-                    by_handle[actor.process.sentinel] = actor
-            ready = wait(list(by_handle), timeout=0.25) if by_handle else []
-            if not by_handle:
-                time.sleep(0.25)
-            for handle in ready:
-                actor = by_handle[handle]
-                if self.actors.get(actor.slot) is not actor:
-                    continue  # replaced already in this round
-                if handle is actor.conn:
-                    self._read(actor)
-                elif not actor.conn.poll():  # exited, with nothing left in its pipe
-                    self._replace(actor, "exited", None)
-            now = time.monotonic()
-            with self.lock:
-                overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
-            for actor in overdue:
-                self._replace(actor, "silent", f"{actor.deadline - actor.sent:.0f} s")
-            with self.lock:
-                if not self.closing.is_set():
-                    self._assign()
-
-    def _read(self, actor: _LocalActor) -> None:
-        try:
-            message = actor.conn.recv()
-        except (EOFError, OSError):
-            self._replace(actor, "exited", None)
-            return
-        except Exception as error:  # bytes that are no pickle: nothing it says is trusted
-            self._replace(actor, "garbled", type(error).__name__)
-            return
-        batch = actor.batch
-        if (isinstance(message, tuple) and len(message) == 6 and message[0] == "games"
-                and batch is not None and message[1:3] == (batch.iteration, batch.index)
-                and isinstance(message[4], Samples) and isinstance(message[5], SelfPlayStats)):
-            _, _, _, generation, samples, stats = message
-            with self.lock:
-                actor.batch, actor.delivered = None, True
-                self.collector.deliver(batch, Delivery(actor.slot, generation, samples, stats),
-                                       time.monotonic() - actor.sent)
+    def _end_round(self) -> None:
+        """Between the back-end's waits: kill the actors past their deadline (replacing
+        them), and give idle ones the next batches."""
+        now = time.monotonic()
+        with self.lock:
+            overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
+        for actor in overdue:
+            self._replace(actor, "silent", f"{actor.deadline - actor.sent:.0f} s")
+        with self.lock:
+            if not self.closing.is_set():
                 self._assign()
-        elif (isinstance(message, tuple) and len(message) == 2 and message[0] == "error"
-              and isinstance(message[1], str)):
-            self.collector.fail(message[1])
-        else:
-            self._replace(actor, "garbled", "not a batch of games")
 
-    def _replace(self, actor: _LocalActor, reason: str, detail: str | None) -> None:
-        """Kill an actor (SIGKILL: a stopped process too), give its batch back and start
-        another in its slot, unless the run is ending or actors keep dying."""
+    def _replace(self, actor: ActorSlot, reason: str, detail: str | None) -> None:
+        """Kill an actor, give its batch back and start another in its slot, unless the run
+        is ending or actors keep dying; ``reason`` (exited, silent, garbled, lost) and
+        ``detail`` word its report (``lost_because``)."""
         with self.lock:
             if self.closing.is_set() or self.actors.get(actor.slot) is not actor:
                 return
             del self.actors[actor.slot]
             batch, actor.batch = actor.batch, None
-        actor.process.kill()
-        actor.process.join(timeout=5)
-        actor.conn.close()
-        exitcode = actor.process.exitcode
-        why = {"exited": f"died (exit code {exitcode})",
-               "silent": f"sent nothing by its deadline ({detail}); killed",
-               "garbled": f"sent a garbled message ({detail}); killed"}[reason]
+        exitcode = self._kill(actor)
         with self.lock:
             if batch is not None:
                 self.collector.give_back(batch, missed_deadline=reason == "silent")
             if self.closing.is_set():
                 return
+            why = lost_because(reason, exitcode, detail)
             if self._lost(actor.slot, exitcode, actor.delivered, reason, why):
                 self._start(actor.slot)
                 self._assign()
 
-    def pids(self) -> dict[int, int]:
-        with self.lock:
-            return {slot: actor.process.pid for slot, actor in self.actors.items()}
+    def _lost(self, slot: int, exitcode: int | None, delivered: bool, reason: str,
+              why: str) -> bool:
+        """Record an actor lost and say so in one line; True when it is to be replaced."""
+        replaced = self.collector.died(slot, exitcode, delivered, reason)
+        tqdm.write(f"zeroplay: actor {slot} {why}; "
+                   + ("replaced, its batch to be played again" if replaced else "not replaced"),
+                   file=sys.stderr)
+        return replaced
 
-    def close(self) -> None:
-        """Stop every actor (a batch in progress is dropped)."""
-        self.closing.set()
-        self.receiver.join(timeout=5)
-        with self.lock:
-            actors = list(self.actors.values())
-            self.actors = {}
-        for actor in actors:
-            with contextlib.suppress(OSError):
-                actor.conn.send(("stop",))
-        deadline = time.monotonic() + 2
-        for actor in actors:
-            actor.process.join(timeout=max(0.0, deadline - time.monotonic()))
-            if actor.process.is_alive():
-                actor.process.kill()  # mid-batch (or stopped): its games are not wanted
-                actor.process.join()
-            actor.conn.close()
+    # ---- what each back-end does (called with the lock held, but _kill) ------------------
+    def _spawn(self, slot: int, start: int) -> ActorSlot:
+        """Start an actor in ``slot`` (``start`` actors held it before)."""
+        raise NotImplementedError
 
+    def _send(self, actor: ActorSlot, batch: Batch) -> None:
+        """Hand ``batch`` to ``actor``."""
+        raise NotImplementedError
 
-def make_actors(settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
-                device: torch.device, precision: str, run_seed: int):
-    """The actors ``settings`` ask for."""
-    if settings.ray is not None:
-        from zeroplay.learn.ray_actors import RayActors
+    def _kill(self, actor: ActorSlot) -> int | None:
+        """Stop ``actor`` for good, whatever it is doing; its exit code where known."""
+        raise NotImplementedError
 
-        return RayActors(settings, game_name, selfplay, precision, run_seed)
-    if settings.workers > 0:
-        return ProcessActors(settings.workers, game_name, selfplay, settings, precision,
-                             run_seed)
-    return InProcessActors(game_name, selfplay, device, precision)
+    def _hold_network(self, generation: int, checkpoint: Path) -> None:
+        """Keep a generation's network where the actors can load it."""
+        raise NotImplementedError
+
+    def _drop_networks(self, keep: set[int]) -> None:
+        """Let go of the networks of generations not in ``keep``."""
+        raise NotImplementedError

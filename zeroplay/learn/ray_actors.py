@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import os
 import threading
 import time
@@ -23,8 +22,7 @@ from zeroplay.learn.actors import (
     ACTOR_CRASH_AT_ENV,
     ActorError,
     ActorSettings,
-    Batch,
-    Delivery,
+    ActorSlot,
     RemoteActors,
     SelfPlayWorker,
 )
@@ -55,20 +53,16 @@ class _RayWorker:
         return self.worker.play(seed, die)
 
 
-@dataclass(eq=False)
-class _RayActor:
-    slot: int
-    start: int
-    handle: object
-    delivered: bool = False
+@dataclass(eq=False, kw_only=True)
+class RayActor(ActorSlot):
+    handle: object  # the Ray actor
     played: int = 0  # batches given to it
-    batch: Batch | None = None
     result: object = None  # the reference to its batch's result
-    sent: float = 0.0
-    deadline: float = math.inf
 
 
 class RayActors(RemoteActors):
+    """Self-play actors as Ray actors (an ``ActorBackend``)."""
+
     def __init__(self, settings: ActorSettings, game_name: str, selfplay: SelfPlayConfig,
                  precision: str, run_seed: int):
         try:
@@ -101,17 +95,14 @@ class RayActors(RemoteActors):
                           settings.threads)
         self.crash_at = os.environ.get(ACTOR_CRASH_AT_ENV, "")
         self.networks: dict[int, object] = {}  # generation -> its checkpoint in the store
-        self.actors: dict[int, _RayActor] = {}
         for slot in range(count):
             self._start(slot)
         self.dispatcher = threading.Thread(target=self._dispatch, daemon=True,
                                            name="zeroplay-ray-actors")
         self.dispatcher.start()
 
-    def _start(self, slot: int) -> None:
-        start = self.starts.get(slot, 0)
-        self.starts[slot] = start + 1
-        self.actors[slot] = _RayActor(slot, start, self.actor_class.remote(*self.arguments))
+    def _spawn(self, slot: int, start: int) -> RayActor:
+        return RayActor(slot, start, handle=self.actor_class.remote(*self.arguments))
 
     def _hold_network(self, generation: int, checkpoint: Path) -> None:
         if generation not in self.networks:
@@ -120,7 +111,7 @@ class RayActors(RemoteActors):
     def _drop_networks(self, keep: set[int]) -> None:
         self.networks = {g: ref for g, ref in self.networks.items() if g in keep}
 
-    def _send(self, actor: _RayActor, batch) -> None:
+    def _send(self, actor: RayActor, batch) -> None:
         crash = self.crash_at == f"{actor.slot}:{actor.played}" and actor.start == 0
         actor.played += 1
         actor.result = actor.handle.play.remote(
@@ -143,42 +134,18 @@ class RayActors(RemoteActors):
                 try:
                     generation, samples, stats = ray.get(reference)
                 except self.lost_errors as error:
-                    self._replace(actor, "lost", f"lost ({type(error).__name__})")
+                    self._replace(actor, "lost", type(error).__name__)
                     continue
                 except ray.exceptions.RayTaskError as error:
                     self.collector.fail(f"actor {actor.slot} failed: {error.cause}")
                     continue
-                with self.lock:
-                    batch, actor.batch, actor.delivered = actor.batch, None, True
-                    self.collector.deliver(batch, Delivery(actor.slot, generation, samples,
-                                                           stats),
-                                           time.monotonic() - actor.sent)
-            now = time.monotonic()
-            with self.lock:
-                overdue = [a for a in self.actors.values() if a.batch and now > a.deadline]
-            for actor in overdue:
-                self._replace(actor, "silent", "sent nothing by its deadline "
-                              f"({actor.deadline - actor.sent:.0f} s); killed")
-            with self.lock:
-                if not self.closing.is_set():
-                    self._assign()
+                self._deliver(actor, generation, samples, stats)
+            self._end_round()
 
-    def _replace(self, actor: _RayActor, reason: str, why: str) -> None:
-        with self.lock:
-            if self.closing.is_set() or self.actors.get(actor.slot) is not actor:
-                return
-            del self.actors[actor.slot]
-            if actor.batch is not None:
-                self.collector.give_back(actor.batch, missed_deadline=reason == "silent")
-                actor.batch = None
+    def _kill(self, actor: RayActor) -> int | None:
         with contextlib.suppress(Exception):  # gone already, whichever way Ray says it
             self.ray.kill(actor.handle, no_restart=True)
-        with self.lock:
-            if self.closing.is_set():
-                return
-            if self._lost(actor.slot, None, actor.delivered, reason, why):
-                self._start(actor.slot)
-                self._assign()
+        return None  # Ray reports no exit code
 
     def pids(self) -> dict[int, int]:
         with self.lock:

@@ -36,7 +36,8 @@ from tqdm import tqdm
 from zeroplay.evaluate.mistakes import load_positions, raw_network_mistake_rate
 from zeroplay.games import Game, get_game
 from zeroplay.learn import runfolder
-from zeroplay.learn.actors import ActorSettings, actor_summary, make_actors, merge_deliveries
+from zeroplay.learn.actors import ActorBackend, ActorSettings, actor_summary, merge_deliveries
+from zeroplay.learn.backends import make_actors
 from zeroplay.learn.config import (
     GatingConfig,
     RunConfig,
@@ -120,7 +121,8 @@ class Run:
         opponent = config.evaluation.opponent
         self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
         self.actor_settings = actors or ActorSettings()
-        self._actors = None  # started with the first iteration (zeroplay.learn.actors)
+        # started with the first iteration (zeroplay.learn.backends.make_actors)
+        self._actors: ActorBackend | None = None
         # The run's wall time: what earlier sessions committed plus this one's since it
         # began opening the folder, loading and commits included.
         self._opened = time.perf_counter()
@@ -336,7 +338,7 @@ class Run:
                 return record["best_generation"]
         return 0
 
-    def actors(self):
+    def actors(self) -> ActorBackend:
         """The self-play actors, started on first use."""
         if self._actors is None:
             self._actors = make_actors(self.actor_settings, self.config.game,
