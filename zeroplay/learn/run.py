@@ -123,10 +123,7 @@ class Run:
         self.actor_settings = actors or ActorSettings()
         # started with the first iteration (zeroplay.learn.backends.make_actors)
         self._actors: ActorBackend | None = None
-        # The run's wall time: what earlier sessions committed plus this one's since it
-        # began opening the folder, loading and commits included.
-        self._opened = time.perf_counter()
-        self._wall_at_open = 0.0
+        self.clock = runfolder.RunClock()  # the run's wall time, over all its sessions
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
@@ -140,23 +137,18 @@ class Run:
         recorded (``zeroplay.learn.runfolder.check_resumed_config``). ``actors`` says where
         self-play runs (default: in this process); ``close`` stops them."""
         folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise RunError(f"{folder} is a file, not a run folder")
-        config_path = folder / "config.toml"
-        if config_path.exists():
-            stored = from_toml(config_path.read_text(), game)
+        recorded = runfolder.recorded_config(folder, RunError)
+        if recorded is not None:
+            stored = from_toml(recorded, game)
             if config is not None:
                 if init is not None:  # the run's network came from it, not from config
                     config = replace(config, network=stored.network)
-                done = int((runfolder.read_state(folder) or {}).get("iteration", 0))
                 stored = runfolder.check_resumed_config(folder, stored, validate(config),
-                                                        override_config, done, to_toml,
+                                                        override_config, to_toml,
                                                         error=RunError)
             run = cls(folder, stored, device, quiet, precision, actors)
             run._resume()
             return run
-        if folder.exists() and any(folder.iterdir()):
-            raise RunError(f"{folder} is not empty and holds no run (no config.toml)")
         if config is None:
             config = default_config(game)
         start_net = None
@@ -169,7 +161,7 @@ class Run:
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
             run._publish_best(0)
-        runfolder.write_text(config_path, to_toml(config))
+        runfolder.write_text(folder / runfolder.CONFIG_FILE, to_toml(config))
         return run
 
     def _resume(self) -> None:
@@ -179,13 +171,13 @@ class Run:
             return  # interrupted before the first iteration finished: start afresh
         # A run from before versioned files: one optimizer.pt, no wall time.
         self.state = {**self.state, "optimizer": "optimizer.pt", **stored}
-        self._wall_at_open = float(self.state["wall_seconds"])
+        self.clock.resume(self.state["wall_seconds"])
         # Training on with a fresh optimiser would silently be another run.
         if self.state["optimizer"]:
             runfolder.require_file(self.folder, self.state["optimizer"], "the optimiser state",
                                    RunError)
         done = self.state["iteration"]
-        self.metrics = runfolder.read_jsonl(self.folder / "metrics.jsonl", up_to=done)
+        self.metrics = runfolder.read_jsonl(self.folder / runfolder.METRICS_FILE, up_to=done)
         if "replay" in self.state:
             self.buffer.load(self.folder, self.state["replay"])
         elif (self.folder / "replay.npz").exists():
@@ -215,9 +207,6 @@ class Run:
         """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here),
         unless it already is that copy."""
         runfolder.copy_file(self._checkpoint(generation), self.folder / "best.pt")
-
-    def _wall_seconds(self) -> float:
-        return self._wall_at_open + time.perf_counter() - self._opened
 
     def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
         if self.iteration == 0 and not self._checkpoint(0).exists():
@@ -295,7 +284,7 @@ class Run:
             # The run's own time so far, up to this commit (resumes add up, loading and
             # commits included; time stopped is not counted): the x axis of strength
             # against minutes.
-            "wall_seconds": self._wall_seconds(),
+            "wall_seconds": self.clock.seconds(),
         }
         with runfolder.interrupts_deferred():
             self._commit(record, latest, optimizer, elo)
@@ -450,7 +439,7 @@ class Run:
         self.buffer.save(self.folder)
         _reached("saving:metrics", iteration)
         metrics = [*self.metrics, record]
-        runfolder.write_jsonl(self.folder / "metrics.jsonl", metrics)
+        runfolder.write_jsonl(self.folder / runfolder.METRICS_FILE, metrics)
         _reached("saving:state", iteration)
         state = {"iteration": iteration, "best_generation": record["best_generation"],
                  "training_step": record["training_steps"], "elo": elo,
@@ -467,10 +456,8 @@ class Run:
         pre-versioning ``optimizer.pt`` and ``replay.npz``, temporary files)."""
         self._publish_best(self.state["best_generation"])
         _reached("saving:cleanup", self.iteration)
-        keep = self.state["optimizer"]
-        for path in self.folder.glob("optimizer*.pt"):
-            if path.name != keep:
-                path.unlink()
+        runfolder.remove_files_not_named(self.folder, ("optimizer*.pt",),
+                                         {self.state["optimizer"]})
         if "replay" in self.state:
             self.buffer.remove_stale_files(self.folder)
             legacy = self.folder / "replay.npz"

@@ -2,7 +2,8 @@
 at a time (a lock taken before anything is written), files written whole and durably
 (temporary name, fsync, rename, fsync of the folder), ``state.json`` as the single commit
 point, the test hooks that stop a run at each write, Ctrl-C held while files are written,
-and the check of a resumed run's configuration against the one recorded."""
+the check of a resumed run's configuration against the one recorded, the run's own clock, and
+the clean-up of files the committed state no longer names."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import json
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +23,8 @@ from zeroplay.util.errors import UserError
 from zeroplay.util.files import atomic_write_bytes, copy_file, fsync_directory, write_text  # noqa: F401
 
 STATE_FILE = "state.json"
+CONFIG_FILE = "config.toml"
+METRICS_FILE = "metrics.jsonl"
 CONFIG_CHANGES_FILE = "config_changes.jsonl"
 OVERRIDE_FLAG = "--override-config"
 
@@ -129,6 +133,41 @@ def target_iteration(requested: int | None, configured: int, done: int, folder: 
     return target
 
 
+def recorded_config(folder: Path, error: type[UserError] = RunFolderError) -> str | None:
+    """The text of the configuration recorded in ``folder`` (``config.toml``), or None where
+    a run can start: no folder yet, or an empty one. A file in the folder's place, or a
+    folder that holds files but no run, is refused in one line (as ``error``)."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise error(f"{folder} is a file, not a run folder")
+    path = folder / CONFIG_FILE
+    if path.exists():
+        return path.read_text()
+    if folder.exists() and any(folder.iterdir()):
+        raise error(f"{folder} is not empty and holds no run (no {CONFIG_FILE})")
+    return None
+
+
+def committed_iteration(folder: Path) -> int:
+    """The iteration ``state.json`` commits to (0 before the first commit)."""
+    return int((read_state(folder) or {}).get("iteration", 0))
+
+
+class RunClock:
+    """A run's own time: what earlier sessions committed plus this one's since it began
+    opening the folder, loading and commits included (time stopped is not counted)."""
+
+    def __init__(self) -> None:
+        self.opened = time.perf_counter()
+        self.before = 0.0  # seconds the committed state records
+
+    def resume(self, seconds: float) -> None:
+        self.before = float(seconds)
+
+    def seconds(self) -> float:
+        return self.before + time.perf_counter() - self.opened
+
+
 def without_negative_zero(value: Any) -> Any:
     """``value`` with every -0.0 made 0.0 (adding +0.0 does that and nothing else)."""
     if isinstance(value, float):
@@ -163,6 +202,15 @@ def commit(folder: Path, state: dict) -> None:
     """Write ``state.json``: the commit point. Every file it names was written (durably)
     before it; a resumed run reads only what it names."""
     write_text(Path(folder) / STATE_FILE, json.dumps(state, indent=1))
+
+
+def remove_files_not_named(folder: Path, patterns: tuple[str, ...], keep: set[str]) -> None:
+    """Remove the files of ``folder`` that match ``patterns`` and are not in ``keep`` (the
+    names the committed state holds): older versions, and those of an uncommitted save."""
+    for pattern in patterns:
+        for path in Path(folder).glob(pattern):
+            if path.name not in keep:
+                path.unlink()
 
 
 def remove_temporary_files(folder: Path) -> None:
@@ -200,14 +248,14 @@ def config_differences(stored: Any, given: Any) -> dict[str, list]:
 
 
 def check_resumed_config(folder: Path, stored: Any, given: Any | None, override: bool,
-                         iteration: int, config_text: Callable[[Any], str],
+                         config_text: Callable[[Any], str],
                          fixed: tuple[str, ...] = ("network",),
                          error: type[UserError] = RunFolderError) -> Any:
     """The configuration a resumed run goes on with: the stored one when none is given or
     the given one is the same; else, with ``override``, the given one, recorded in the run
     folder (``config_changes.jsonl``, ``config.toml``); else a one-line refusal naming the
     settings that differ (as ``error``). Settings under ``fixed`` (the network's shape)
-    never change."""
+    never change. A change is recorded with the iteration committed when it was made."""
     if given is None:
         return stored
     changes = config_differences(stored, given)
@@ -221,10 +269,11 @@ def check_resumed_config(folder: Path, stored: Any, given: Any | None, override:
     if frozen:
         raise error(f"{folder} holds a run whose {', '.join(frozen)} cannot change "
                              "(its checkpoints have that shape); start a new run")
+    iteration = committed_iteration(folder)
     path = Path(folder) / CONFIG_CHANGES_FILE
     history = read_jsonl(path, up_to=iteration)
     write_jsonl(path, [*history, {"iteration": iteration, "changes": changes}])
-    write_text(Path(folder) / "config.toml", config_text(given))
+    write_text(Path(folder) / CONFIG_FILE, config_text(given))
     return given
 
 

@@ -66,11 +66,8 @@ class PGRun:
         self.pool: list[PolicyValueNet] = []
         self.evaluation = PolicyEvaluation(self.game, config.evaluation, config.seed)
         self.actors = None  # a3c's actor processes while they run
-        # The run's time: what earlier sessions committed plus this one's since it began
-        # opening the folder, loading and saves included.
-        self._opened = time.perf_counter()
-        self._seconds_at_start = 0.0
-        self._session_start = self._opened  # of run(), for its ETA
+        self.clock = runfolder.RunClock()  # the run's time, over all its sessions
+        self._session_start = self.clock.opened  # of run(), for its ETA
         self.saved_iteration = 0  # what state.json holds: where a resumed run starts
         self._goal = config.iterations  # the iteration run() goes to: evaluated and saved
 
@@ -83,25 +80,20 @@ class PGRun:
         that give another are refused, or with ``override_config`` applied and recorded
         (``zeroplay.learn.runfolder.check_resumed_config``)."""
         folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise PGRunError(f"{folder} is a file, not a run folder")
-        config_path = folder / "config.toml"
-        if config_path.exists():
-            stored = from_toml(config_path.read_text(), str(config_path))
+        recorded = runfolder.recorded_config(folder, PGRunError)
+        if recorded is not None:
+            stored = from_toml(recorded, str(folder / runfolder.CONFIG_FILE))
             if stored.algo != algo or stored.game != game:
                 raise PGRunError(f"{folder} holds a {stored.algo} run on {stored.game}, not "
                                  f"{algo} on {game}")
             if settings:  # the configuration these settings would start a run with
                 given = validate_config(apply_settings(default_config(algo, game), settings,
                                                        "settings"))
-                done = int((runfolder.read_state(folder) or {}).get("iteration", 0))
                 stored = runfolder.check_resumed_config(folder, stored, given, override_config,
-                                                        done, to_toml, error=PGRunError)
+                                                        to_toml, error=PGRunError)
             run = cls(folder, stored, quiet)
             run._resume()
             return run
-        if folder.exists() and any(folder.iterdir()):
-            raise PGRunError(f"{folder} is not empty and holds no run (no config.toml)")
         config = validate_config(apply_settings(default_config(algo, game), settings or {},
                                                 "settings"))
         run = cls(folder, config, quiet)
@@ -111,7 +103,7 @@ class PGRun:
         save_checkpoint(run._generation(0), run.net, 0, 0)
         run.pool = [copy.deepcopy(run.net)]
         run.optimizer = algorithms.make_optimizer(run.net, config)
-        runfolder.write_text(config_path, to_toml(config))
+        runfolder.write_text(folder / runfolder.CONFIG_FILE, to_toml(config))
         return run
 
     def _resume(self) -> None:
@@ -132,8 +124,8 @@ class PGRun:
             path = runfolder.require_file(self.folder, self.state["optimizer"],
                                           "the optimiser state", PGRunError)
             self.optimizer.load_state_dict(torch.load(path, weights_only=True))
-        self.metrics = runfolder.read_jsonl(self.folder / "metrics.jsonl", up_to=done)
-        self._seconds_at_start = float(self.state.get("seconds", 0.0))
+        self.metrics = runfolder.read_jsonl(self.folder / runfolder.METRICS_FILE, up_to=done)
+        self.clock.resume(self.state.get("seconds", 0.0))
         self.saved_iteration = done
         if stored is not None:
             self._after_commit()  # a crash after the last commit may have left these undone
@@ -152,10 +144,6 @@ class PGRun:
 
     def _generation(self, iteration: int) -> Path:
         return self.folder / f"gen_{iteration:04d}.pt"
-
-    def _elapsed(self) -> float:
-        """Seconds of this run, over all sessions (loading and saves included)."""
-        return self._seconds_at_start + time.perf_counter() - self._opened
 
     # ---- one iteration --------------------------------------------------------------------
     def step(self) -> dict:
@@ -185,7 +173,7 @@ class PGRun:
             self._add_to_pool(iteration)
         if iteration % cfg.evaluation.every == 0 or iteration == self._goal:
             record["evaluation"] = self.evaluation.measure(self.net)
-        record["elapsed"] = self._elapsed()
+        record["elapsed"] = self.clock.seconds()
         self.metrics.append(record)
         self.state["iteration"] = iteration
         if "evaluation" in record:
@@ -239,7 +227,7 @@ class PGRun:
             atomic_write_bytes(self.folder / state["optimizer"],
                                lambda handle: handle.write(optimizer_bytes.getvalue()))
             reached("saving:metrics", iteration)
-            runfolder.write_jsonl(self.folder / "metrics.jsonl", self.metrics)
+            runfolder.write_jsonl(self.folder / runfolder.METRICS_FILE, self.metrics)
             reached("saving:state", iteration)
             runfolder.commit(self.folder, state)
             self.state, self.saved_iteration = state, iteration
@@ -255,11 +243,8 @@ class PGRun:
         if state["best"]:  # else (a run from before versioned files) best.pt is the best
             runfolder.copy_file(self.folder / state["best"], self.folder / "best.pt")
         reached("saving:cleanup", self.iteration)
-        keep = {state["latest"], state["optimizer"], state["best"]}
-        for pattern in ("latest_*.pt", "best_*.pt", "optimizer*.pt"):
-            for path in self.folder.glob(pattern):
-                if path.name not in keep:
-                    path.unlink()
+        runfolder.remove_files_not_named(self.folder, ("latest_*.pt", "best_*.pt", "optimizer*.pt"),
+                                         {state["latest"], state["optimizer"], state["best"]})
         runfolder.remove_temporary_files(self.folder)
 
     def run(self, iterations: int | None = None, minutes: float | None = None) -> None:
