@@ -483,6 +483,14 @@ class RemoteActors:
         return self.collector.take_events()
 
     # ---- the slots ------------------------------------------------------------------------
+    def _begin(self, count: int, loop: Callable[[], None], name: str) -> None:
+        """Start an actor in each of ``count`` slots, then the back-end's thread ``loop``,
+        which takes what they return until ``closing`` is set."""
+        for slot in range(count):
+            self._start(slot)
+        self.thread = threading.Thread(target=loop, daemon=True, name=name)
+        self.thread.start()
+
     def _start(self, slot: int) -> None:
         start = self.starts.get(slot, 0)
         self.starts[slot] = start + 1

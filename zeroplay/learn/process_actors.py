@@ -83,11 +83,7 @@ class ProcessActors(RemoteActors):
         self.context = multiprocessing.get_context("spawn")
         self.checkpoints: dict[int, str] = {}  # generation -> its checkpoint's path
         prepare_child_processes()  # they inherit a passive OpenMP wait policy (issue 33)
-        for slot in range(workers):
-            self._start(slot)
-        self.receiver = threading.Thread(target=self._receive, daemon=True,
-                                         name="zeroplay-actors")
-        self.receiver.start()
+        self._begin(workers, self._receive, "zeroplay-actors")
 
     def _spawn(self, slot: int, start: int) -> LocalActor:
         ours, theirs = self.context.Pipe(duplex=True)
@@ -167,7 +163,7 @@ class ProcessActors(RemoteActors):
     def close(self) -> None:
         """Stop every actor (a batch in progress is dropped)."""
         self.closing.set()
-        self.receiver.join(timeout=5)
+        self.thread.join(timeout=5)
         with self.lock:
             actors = list(self.actors.values())
             self.actors = {}

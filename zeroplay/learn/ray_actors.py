@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,11 +94,7 @@ class RayActors(RemoteActors):
                           settings.threads)
         self.crash_at = os.environ.get(ACTOR_CRASH_AT_ENV, "")
         self.networks: dict[int, object] = {}  # generation -> its checkpoint in the store
-        for slot in range(count):
-            self._start(slot)
-        self.dispatcher = threading.Thread(target=self._dispatch, daemon=True,
-                                           name="zeroplay-ray-actors")
-        self.dispatcher.start()
+        self._begin(count, self._dispatch, "zeroplay-ray-actors")
 
     def _spawn(self, slot: int, start: int) -> RayActor:
         return RayActor(slot, start, handle=self.actor_class.remote(*self.arguments))
@@ -154,7 +149,7 @@ class RayActors(RemoteActors):
 
     def close(self) -> None:
         self.closing.set()
-        self.dispatcher.join(timeout=5)
+        self.thread.join(timeout=5)
         with self.lock:
             actors, self.actors = list(self.actors.values()), {}
         for actor in actors:

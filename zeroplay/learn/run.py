@@ -52,7 +52,6 @@ from zeroplay.learn.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported
 from zeroplay.learn.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
 from zeroplay.learn.runfolder import RunFolderError
 from zeroplay.learn.runfolder import folder_lock as folder_lock  # re-exported for the commands
-from zeroplay.learn.runfolder import reached as _reached
 from zeroplay.learn.training import held_out_losses, make_optimizer, train
 from zeroplay.net.checkpoint import load_checkpoint, save_checkpoint
 from zeroplay.net.network import NetworkEvaluator, PolicyValueNet, compute_dtype
@@ -297,7 +296,7 @@ class Run:
         given iteration k + 1's games now, so they play them while the learner trains
         this one, with a network the learner already has. Either way the games depend on
         the seed alone, not on the actors' timing."""
-        _reached("selfplay", iteration)
+        runfolder.reached("selfplay", iteration)
         actors = self.actors()
         ahead = [iteration, iteration + 1] if actors.remote else [iteration]
         for planned in ahead:
@@ -350,7 +349,7 @@ class Run:
             optimizer.load_state_dict(torch.load(self.folder / self.state["optimizer"],
                                                  map_location=self.device, weights_only=True))
         started = time.perf_counter()
-        _reached("training", iteration)
+        runfolder.reached("training", iteration)
         with self._bar(cfg.steps_per_iteration, f"{self._label(iteration)} training") as bar:
             stats = train(latest, optimizer, self.game, self.buffer.training, cfg, iteration,
                           rng, on_step=lambda: bar.update(1), dtype=self.dtype)
@@ -359,7 +358,7 @@ class Run:
     def _gate(self, latest: PolicyValueNet, best: PolicyValueNet, iteration: int,
               seed: int) -> MatchResult | None:
         """The new network against the best (None when gating plays no games)."""
-        _reached("gating", iteration)
+        runfolder.reached("gating", iteration)
         gate = self.config.gating
         if gate.games == 0:
             return None
@@ -425,29 +424,29 @@ class Run:
         crash before it leaves the last committed iteration as it was; after it, the
         resumed run redoes what follows (``_after_commit``)."""
         iteration = record["iteration"]
-        _reached("saving:checkpoint", iteration)
+        runfolder.reached("saving:checkpoint", iteration)
         save_checkpoint(self._checkpoint(iteration), latest, iteration,
                         record["training_steps"], extra={"elo": record["elo"]})
-        _reached("saving:optimizer", iteration)
+        runfolder.reached("saving:optimizer", iteration)
         optimizer_name = f"optimizer_{iteration:04d}.pt"
         optimizer_bytes = io.BytesIO()
         torch.save(optimizer.state_dict(), optimizer_bytes)
         atomic_write_bytes(self.folder / optimizer_name,
                            lambda handle: handle.write(optimizer_bytes.getvalue()))
-        _reached("saving", iteration)  # the SIGINT test's mid-save point
-        _reached("saving:samples", iteration)
+        runfolder.reached("saving", iteration)  # the SIGINT test's mid-save point
+        runfolder.reached("saving:samples", iteration)
         self.buffer.save(self.folder)
-        _reached("saving:metrics", iteration)
+        runfolder.reached("saving:metrics", iteration)
         metrics = [*self.metrics, record]
         runfolder.write_jsonl(self.folder / runfolder.METRICS_FILE, metrics)
-        _reached("saving:state", iteration)
+        runfolder.reached("saving:state", iteration)
         state = {"iteration": iteration, "best_generation": record["best_generation"],
                  "training_step": record["training_steps"], "elo": elo,
                  "optimizer": optimizer_name, "replay": self.buffer.state(),
                  "wall_seconds": record["wall_seconds"]}
         runfolder.commit(self.folder, state)
         self.state, self.metrics = state, metrics
-        _reached("saving:best", iteration)
+        runfolder.reached("saving:best", iteration)
         self._after_commit()
 
     def _after_commit(self) -> None:
@@ -455,7 +454,7 @@ class Run:
         no file the state no longer needs (older optimisers, evicted samples, the
         pre-versioning ``optimizer.pt`` and ``replay.npz``, temporary files)."""
         self._publish_best(self.state["best_generation"])
-        _reached("saving:cleanup", self.iteration)
+        runfolder.reached("saving:cleanup", self.iteration)
         runfolder.remove_files_not_named(self.folder, ("optimizer*.pt",),
                                          {self.state["optimizer"]})
         if "replay" in self.state:
