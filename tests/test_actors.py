@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from tiny_runs import TINY
 
 from zeroplay.games import TICTACTOE
 from zeroplay.learn import actors as actors_module
@@ -32,7 +33,6 @@ from zeroplay.learn.actors import (
     merge_deliveries,
 )
 from zeroplay.learn.config import (
-    EvaluationConfig,
     GatingConfig,
     RunConfig,
     SelfPlayConfig,
@@ -44,18 +44,16 @@ from zeroplay.learn.replay import held_out_rows, read_samples
 from zeroplay.learn.samples import Samples
 from zeroplay.learn.selfplay import SelfPlayStats
 from zeroplay.net.checkpoint import save_checkpoint
-from zeroplay.net.network import NetworkConfig, PolicyValueNet
+from zeroplay.net.network import PolicyValueNet
 
-SMALL_NET = NetworkConfig(blocks=1, channels=8, value_hidden=8)
-SELFPLAY = SelfPlayConfig(games_per_iteration=8, simulations=16)
-RUN = RunConfig(
-    game="tictactoe", iterations=8, network=SMALL_NET,
-    selfplay=SelfPlayConfig(games_per_iteration=12, simulations=16),
-    training=TrainingConfig(batch_size=32, steps_per_iteration=40,
-                            window_min_positions=100_000),
-    gating=GatingConfig(games=0, always_promote=True),
-    evaluation=EvaluationConfig(ground_truth_every=0),
-)
+SMALL_NET = TINY.network
+SELFPLAY = TINY.selfplay
+# Longer than the shared tiny run, every network promoted, no sample ever evicted.
+RUN = replace(TINY, iterations=8,
+              selfplay=replace(TINY.selfplay, games_per_iteration=12),
+              training=TrainingConfig(batch_size=32, steps_per_iteration=40,
+                                      window_min_positions=100_000),
+              gating=GatingConfig(games=0, always_promote=True))
 
 
 def imports_within(package: Path, prefix: str) -> dict[str, set[str]]:
@@ -312,7 +310,7 @@ def test_an_actor_whose_pipe_yields_garbage_is_replaced_and_its_batch_played_aga
     try:
         got = play_iterations(actors, path, range(1, 5))
         events = actors.take_events()
-        assert actors.receiver.is_alive()
+        assert actors.thread.is_alive()
     finally:
         actors.close()
     check_replayed(path, got, events, ["garbled", "garbled"], capsys.readouterr().err, [

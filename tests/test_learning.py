@@ -13,14 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tiny_runs
 import torch
 
 from zeroplay.games import CONNECT4, TICTACTOE
 from zeroplay.learn.config import (
     EvaluationConfig,
-    GatingConfig,
-    RunConfig,
-    SelfPlayConfig,
     TrainingConfig,
     from_toml,
     to_toml,
@@ -42,14 +40,10 @@ from zeroplay.net.network import (
 )
 from zeroplay.util.errors import UserError
 
-TINY = RunConfig(
-    game="tictactoe",
-    iterations=2,
-    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
-    selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
-    training=TrainingConfig(batch_size=32, steps_per_iteration=5),
-    gating=GatingConfig(games=4, simulations=8, opening_moves=0),
-)
+# The shared tiny run, with the default replay window, held-out share and ground truth.
+TINY = replace(tiny_runs.TINY, iterations=2,
+               training=TrainingConfig(batch_size=32, steps_per_iteration=5),
+               evaluation=EvaluationConfig())
 
 
 def _default_sigint() -> None:
@@ -65,7 +59,7 @@ def zeroplay(*args: str, **kwargs) -> subprocess.CompletedProcess:
 
 
 def test_network_shapes_and_masking():
-    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(CONNECT4, TINY.network)
     state, _ = CONNECT4.play_sequence("111111")
     priors, value = NetworkEvaluator(net).policy_value(CONNECT4, state)
     assert priors.shape == (7,) and priors[0] == 0.0  # column 1 is full
@@ -331,7 +325,7 @@ def test_augmentation_maps_positions_and_policies_together(game):
 
 
 def test_checkpoint_round_trip(tmp_path):
-    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(CONNECT4, TINY.network)
     path = tmp_path / "c4.pt"
     save_checkpoint(path, net, generation=3, step=42)
     loaded, meta = load_checkpoint(path, CONNECT4)
@@ -354,7 +348,7 @@ class RunsCode:
 
 
 def test_bad_checkpoints_fail_in_one_line_and_run_nothing(tmp_path):
-    net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(TICTACTOE, TINY.network)
     good = tmp_path / "ttt.pt"
     save_checkpoint(good, net, 0, 0)
     truncated = tmp_path / "truncated.pt"
@@ -470,7 +464,7 @@ def test_run_refuses_a_folder_that_is_not_a_run(tmp_path):
 
 def test_checkpoint_agents_in_analyze_and_arena(tmp_path):
     torch.manual_seed(0)
-    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(CONNECT4, TINY.network)
     path = tmp_path / "c4.pt"
     save_checkpoint(path, net, 1, 1)
     raw_policy, raw_value = NetworkEvaluator(net).policy_value(
@@ -550,7 +544,7 @@ def test_mixed_evaluator_blends_network_and_playouts():
     from zeroplay.search.evaluators import MixedEvaluator
 
     torch.manual_seed(0)
-    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(CONNECT4, TINY.network)
     states = [CONNECT4.play_sequence(m)[0] for m in ("4", "4453", "112233", "7766554")]
     batch = (np.stack([CONNECT4.encode(s) for s in states]),
              np.stack([CONNECT4.legal_mask(s) for s in states]), np.stack(states))
@@ -568,7 +562,7 @@ def test_rollout_weight_reaches_checkpoint_agents(tmp_path):
     from zeroplay.play.agents import make_agent
     from zeroplay.search.evaluators import MixedEvaluator
 
-    net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=1, channels=8, value_hidden=8))
+    net = PolicyValueNet(CONNECT4, TINY.network)
     path = tmp_path / "c4.pt"
     save_checkpoint(path, net, 1, 1)
     default = make_agent(str(path), CONNECT4, simulations=8)

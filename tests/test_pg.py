@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from tiny_runs import TINY_PG, set_flags, start_pg_run, without
 
 from zeroplay.games import TICTACTOE
 from zeroplay.net.network import NetworkConfig, PolicyValueNet, masked_log_softmax
@@ -28,11 +29,10 @@ from zeroplay.pg.config import (
 )
 from zeroplay.pg.rollouts import play_against_pool, sample_actions
 
-TINY_NET = NetworkConfig(blocks=0, channels=8, value_hidden=8)
+PG_NET = NetworkConfig(**TINY_PG["network"])
 
 
 def zeroplay(*args: str, env: dict | None = None, timeout: float = 120):
-    import os
 
     return subprocess.run([sys.executable, "-m", "zeroplay.cli.main", *args], capture_output=True,
                           text=True, timeout=timeout, env={**os.environ, **(env or {})})
@@ -173,8 +173,8 @@ def test_sampling_never_picks_a_masked_action():
 # ---- self-play against the pool -------------------------------------------------------------
 def test_games_against_the_pool_are_recorded_from_the_learner_side():
     torch.manual_seed(0)
-    learner = PolicyValueNet(TICTACTOE, TINY_NET).eval()
-    pool = [PolicyValueNet(TICTACTOE, TINY_NET).eval() for _ in range(3)]
+    learner = PolicyValueNet(TICTACTOE, PG_NET).eval()
+    pool = [PolicyValueNet(TICTACTOE, PG_NET).eval() for _ in range(3)]
     batch, outcomes = play_against_pool(TICTACTOE, learner, pool, 40,
                                         np.random.default_rng(0), opponent_random_moves=0.5)
     assert outcomes.games == 40 and batch.dones.sum() == 40
@@ -205,13 +205,8 @@ def test_configuration_round_trips_and_checks_ranges():
 
 
 # ---- the run folder and the command line -----------------------------------------------------
-SMALL_SETTINGS = {"network": {"blocks": 0, "channels": 8, "value_hidden": 8},
-                  "update": {"games_per_update": 16},
-                  "evaluation": {"every": 2, "random_games": 10, "perfect_games": 2},
-                  "pool": {"every": 2, "size": 2}, "trpo": {"value_steps": 2},
-                  "ppo": {"epochs": 2}}
-SMALL = [f"--set={section}.{key}={value}" for section, values in SMALL_SETTINGS.items()
-         for key, value in values.items()] + ["--quiet"]
+SMALL_SETTINGS = {**TINY_PG, "trpo": {"value_steps": 2}, "ppo": {"epochs": 2}}
+SMALL = [*set_flags(SMALL_SETTINGS), "--quiet"]
 
 
 def _metrics(folder) -> list[dict]:
@@ -223,7 +218,7 @@ def test_each_algorithm_runs_resumes_and_logs(tmp_path, algo):
     from zeroplay.pg.run import PGRun
 
     folder = tmp_path / algo
-    PGRun.open(folder, algo, "tictactoe", SMALL_SETTINGS, quiet=True).run(2)
+    start_pg_run(folder, SMALL_SETTINGS, algo).run(2)
     resumed = PGRun.open(folder, algo, "tictactoe", quiet=True)
     assert resumed.iteration == 2 and len(resumed.pool) == 2  # gen 0 and gen 2
     resumed.run(4)
@@ -269,17 +264,8 @@ PG_WRITE_POINTS = ["saving:network", "saving", "saving:best", "saving:optimizer"
                    "saving:metrics", "saving:state", "saving:publish", "saving:cleanup"]
 
 
-class Crash(BaseException):
-    pass
-
-
 def _without_timings(value):
-    if isinstance(value, dict):
-        return {k: _without_timings(v) for k, v in value.items()
-                if "seconds" not in k and k != "elapsed"}
-    if isinstance(value, list):
-        return [_without_timings(v) for v in value]
-    return value
+    return without(value, lambda key: "seconds" in key or key == "elapsed")
 
 
 def pg_folder_contents(folder) -> dict:
@@ -293,34 +279,20 @@ def pg_folder_contents(folder) -> dict:
                         for name in names}}
 
 
-def start_pg_run(folder):
-    from zeroplay.pg.run import PGRun
-
-    return PGRun.open(folder, "a2c", "tictactoe", SMALL_SETTINGS, quiet=True)
-
-
 @pytest.fixture(scope="module")
 def uninterrupted_pg(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("whole") / "run"
-    start_pg_run(folder).run(4)
+    start_pg_run(folder, SMALL_SETTINGS).run(4)
     return pg_folder_contents(folder)
 
 
 @pytest.mark.parametrize("point", PG_WRITE_POINTS)
-def test_a_crash_at_any_write_of_a_save_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
+def test_a_crash_at_any_write_of_a_save_resumes_to_the_same_folder(tmp_path, crash_at, point,
                                                                    uninterrupted_pg):
     from zeroplay.pg.run import PGRun
 
     folder = tmp_path / "run"
-
-    def crash(code):  # in place of os._exit: what a kill -9 at that point leaves
-        raise Crash
-
-    monkeypatch.setenv("ZEROPLAY_CRASH_AT", f"{point}:4")  # the second save
-    monkeypatch.setattr(os, "_exit", crash)
-    with pytest.raises(Crash):
-        start_pg_run(folder).run(4)
-    monkeypatch.delenv("ZEROPLAY_CRASH_AT")
+    crash_at(point, 4, lambda: start_pg_run(folder, SMALL_SETTINGS).run(4))  # the second save
     committed = json.loads((folder / "state.json").read_text())["iteration"]
     assert committed == (4 if point in ("saving:publish", "saving:cleanup") else 2)
     resumed = PGRun.open(folder, "a2c", "tictactoe", quiet=True)
@@ -467,7 +439,7 @@ def test_the_value_stage_changes_only_the_value_head():
     from zeroplay.pg.alphago import train_value_network
 
     torch.manual_seed(0)
-    net = PolicyValueNet(TICTACTOE, TINY_NET).eval()
+    net = PolicyValueNet(TICTACTOE, PG_NET).eval()
     frozen = {k: v.clone() for k, v in net.state_dict().items() if not k.startswith("value")}
     config = apply_settings(default_config("alphago", "tictactoe"),
                             {"alphago": {"value_games": 100, "value_steps": 20}}, "x")
@@ -476,7 +448,7 @@ def test_the_value_stage_changes_only_the_value_head():
     after = net.state_dict()
     assert all(torch.equal(frozen[k], after[k]) for k in frozen)
     assert not torch.equal(after["value_head.4.weight"],
-                           PolicyValueNet(TICTACTOE, TINY_NET).state_dict()["value_head.4.weight"])
+                           PolicyValueNet(TICTACTOE, PG_NET).state_dict()["value_head.4.weight"])
 
 
 def test_cartpole_episodes_to_200_counts_the_first_long_episode():

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 from evaluators import PerfectTicTacToe
-from tiny_runs import TINY
+from tiny_runs import TINY, start_selfplay_run, without
 
 from zeroplay.games import TICTACTOE
 from zeroplay.learn import run as run_module
@@ -258,16 +258,8 @@ TIMINGS = {"seconds", "wall_seconds", "games_per_second", "positions_per_second"
            "inference_seconds", "search_seconds"}
 
 
-class Crash(BaseException):
-    pass
-
-
 def _without_timings(value):
-    if isinstance(value, dict):
-        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
-    if isinstance(value, list):
-        return [_without_timings(v) for v in value]
-    return value
+    return without(value, TIMINGS.__contains__)
 
 
 def folder_contents(folder: Path) -> dict:
@@ -302,16 +294,11 @@ def assert_same(a: dict, b: dict) -> None:
             assert torch.equal(tensor, b[which][key]), (which, key)
 
 
-def start_run(folder: Path) -> Run:
-    return Run.open(folder, "tictactoe", TINY, torch.device("cpu"), quiet=True,
-                    precision="float32")
-
-
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> dict:
     """The uninterrupted run's folder after iterations 2 and 3."""
     folder = tmp_path_factory.mktemp("whole") / "run"
-    run = start_run(folder)
+    run = start_selfplay_run(folder)
     run.run(2)
     after_two = folder_contents(folder)
     run.run(3)
@@ -319,18 +306,10 @@ def uninterrupted(tmp_path_factory) -> dict:
 
 
 @pytest.mark.parametrize("point", WRITE_POINTS)
-def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
+def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, crash_at, point,
                                                          uninterrupted):
     folder = tmp_path / "run"
-
-    def crash(code):  # in place of os._exit: what a kill -9 at that point leaves
-        raise Crash
-
-    monkeypatch.setenv(run_module.CRASH_AT_ENV, f"{point}:2")
-    monkeypatch.setattr(os, "_exit", crash)
-    with pytest.raises(Crash):
-        start_run(folder).run(3)
-    monkeypatch.delenv(run_module.CRASH_AT_ENV)
+    crash_at(point, 2, lambda: start_selfplay_run(folder).run(3))
     committed = json.loads((folder / "state.json").read_text())["iteration"]
     assert committed == (2 if point in ("saving:best", "saving:cleanup") else 1)
     resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
@@ -394,7 +373,7 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
 
 def test_a_run_folder_of_the_old_layout_resumes_and_is_converted(tmp_path):
     folder = tmp_path / "run"
-    start_run(folder).run(1)
+    start_selfplay_run(folder).run(1)
     # Rewrite it as the loop before versioned files left it: one replay.npz with a
     # generation column, optimizer.pt, a state.json naming neither.
     samples = read_samples(folder / "samples" / "0001.npz")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from tiny_runs import TINY
+from tiny_runs import CPU_FLAGS, TINY, TINY_PG, set_flags, start_pg_run, start_selfplay_run
 
 from zeroplay.cli.main import main
 from zeroplay.learn.config import (
@@ -24,29 +24,12 @@ from zeroplay.learn.replay import ReplayBuffer
 from zeroplay.learn.run import Run
 from zeroplay.net.network import NetworkConfig
 
-PG_SETTINGS = {"network": {"blocks": 0, "channels": 8, "value_hidden": 8},
-               "update": {"games_per_update": 16},
-               "evaluation": {"every": 2, "random_games": 10, "perfect_games": 2},
-               "pool": {"every": 2, "size": 2}}
-PG_FLAGS = [f"--set={section}.{key}={value}" for section, values in PG_SETTINGS.items()
-            for key, value in values.items()]
-CPU = ["--precision", "float32", "--device", "cpu"]
-
-
-def start_selfplay(folder: Path) -> Run:
-    return Run.open(folder, "tictactoe", TINY, torch.device("cpu"), quiet=True,
-                    precision="float32")
-
-
-def start_pg(folder: Path):
-    from zeroplay.pg.run import PGRun
-
-    return PGRun.open(folder, "a2c", "tictactoe", PG_SETTINGS, quiet=True)
+PG_FLAGS = set_flags(TINY_PG)
 
 
 def selfplay_command(folder: Path, config: Path, *flags: str) -> list[str]:
     return ["selfplay", "--game", "tictactoe", "--run", str(folder), "--config", str(config),
-            "--quiet", *CPU, *flags]
+            "--quiet", *CPU_FLAGS, *flags]
 
 
 def pg_command(folder: Path, *flags: str) -> list[str]:
@@ -118,9 +101,9 @@ def test_every_rename_into_the_folder_is_followed_by_a_directory_fsync(tmp_path,
     monkeypatch.setattr(os, "replace", replace)
     monkeypatch.setattr(os, "fsync", fsync)
     if kind == "selfplay":
-        start_selfplay(folder).run(1)
+        start_selfplay_run(folder).run(1)
     else:
-        start_pg(folder).run(2)
+        start_pg_run(folder).run(2)
     renames = [i for i, event in enumerate(events) if event[0] == "rename"]
     assert len(renames) >= 5
     for i in renames:
@@ -208,7 +191,7 @@ def test_wall_seconds_count_the_commit_and_the_loading(tmp_path, monkeypatch):
         real_load(self, *args)
 
     monkeypatch.setattr(os, "replace", slow_state_write)
-    start_selfplay(folder).run(2)
+    start_selfplay_run(folder).run(2)
     monkeypatch.setattr(ReplayBuffer, "load", slow_load)
     Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
              precision="float32").run(3)
@@ -224,7 +207,7 @@ def test_wall_seconds_count_the_commit_and_the_loading(tmp_path, monkeypatch):
 
 def test_pg_elapsed_counts_the_loading(tmp_path, monkeypatch):
     folder = tmp_path / "run"
-    start_pg(folder).run(2)
+    start_pg_run(folder).run(2)
     saved = json.loads((folder / "state.json").read_text())["seconds"]
     real_load = torch.load
     loads = []
@@ -253,9 +236,9 @@ def test_a_missing_optimizer_file_stops_the_resume(tmp_path, kind):
 
     folder = tmp_path / "run"
     if kind == "selfplay":
-        start_selfplay(folder).run(1)
+        start_selfplay_run(folder).run(1)
     else:
-        start_pg(folder).run(2)
+        start_pg_run(folder).run(2)
     optimizers = list(folder.glob("optimizer*.pt"))
     assert len(optimizers) == 1
     optimizers[0].unlink()

@@ -1,5 +1,16 @@
-"""The smallest self-play run configuration the run-folder tests share: tic-tac-toe, a
-one-block network, a few games and steps an iteration, held-out games and gating on."""
+"""The one place of the small run configurations the learning tests share (module constants,
+so that tests can build on them at import time and in parametrisations; ``conftest.py``
+holds the shared fixtures): the smallest self-play run (tic-tac-toe, a one-block network, a
+few games and steps an iteration, held-out games and gating on), the smallest
+policy-gradient run, and how the tests start each in a folder."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
 
 from zeroplay.learn.config import (
     EvaluationConfig,
@@ -10,13 +21,54 @@ from zeroplay.learn.config import (
 )
 from zeroplay.net.network import NetworkConfig
 
+TINY_NET = NetworkConfig(blocks=1, channels=8, value_hidden=8)
 TINY = RunConfig(
     game="tictactoe",
     iterations=3,
-    network=NetworkConfig(blocks=1, channels=8, value_hidden=8),
+    network=TINY_NET,
     selfplay=SelfPlayConfig(games_per_iteration=8, simulations=16),
     training=TrainingConfig(batch_size=32, steps_per_iteration=5, window_min_positions=60,
                             held_out_every=4),
     gating=GatingConfig(games=4, simulations=8, opening_moves=0),
     evaluation=EvaluationConfig(ground_truth_every=0),
 )
+
+# ``zeroplay pg`` settings (TOML-shaped): a network without residual blocks, 16 games an
+# update, a save (and evaluation) every 2 updates, a pool of 2.
+TINY_PG = {"network": {"blocks": 0, "channels": 8, "value_hidden": 8},
+           "update": {"games_per_update": 16},
+           "evaluation": {"every": 2, "random_games": 10, "perfect_games": 2},
+           "pool": {"every": 2, "size": 2}}
+
+CPU_FLAGS = ["--precision", "float32", "--device", "cpu"]
+
+
+def set_flags(settings: dict[str, dict[str, Any]]) -> list[str]:
+    """TOML-shaped ``zeroplay pg`` settings as its ``--set=SECTION.KEY=VALUE`` flags."""
+    return [f"--set={section}.{key}={value}" for section, values in settings.items()
+            for key, value in values.items()]
+
+
+def start_selfplay_run(folder: Path, config: RunConfig = TINY):
+    """A self-play run in ``folder`` (new or resumed), quiet, in float32 on the CPU."""
+    from zeroplay.learn.run import Run
+
+    return Run.open(folder, "tictactoe", config, torch.device("cpu"), quiet=True,
+                    precision="float32")
+
+
+def start_pg_run(folder: Path, settings: dict = TINY_PG, algo: str = "a2c"):
+    """A policy-gradient run on tic-tac-toe in ``folder`` (new or resumed), quiet."""
+    from zeroplay.pg.run import PGRun
+
+    return PGRun.open(folder, algo, "tictactoe", settings, quiet=True)
+
+
+def without(value: Any, drop: Callable[[str], bool]) -> Any:
+    """``value`` (JSON-shaped) without the keys ``drop`` names, at every depth: what two
+    runs must agree on once their timings are left out."""
+    if isinstance(value, dict):
+        return {k: without(v, drop) for k, v in value.items() if not drop(k)}
+    if isinstance(value, list):
+        return [without(v, drop) for v in value]
+    return value
