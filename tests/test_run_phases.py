@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 from evaluators import PerfectTicTacToe
-from tiny_runs import TINY
+from tiny_runs import TINY, start_selfplay_run, without
 
 from zeroplay.games import TICTACTOE
 from zeroplay.learn import run as run_module
@@ -29,7 +29,8 @@ from zeroplay.learn.config import (
 )
 from zeroplay.learn.replay import ReplayBuffer, read_samples, window_size
 from zeroplay.learn.run import Run, chained_elo, promotes
-from zeroplay.learn.selfplay import Samples, play_games
+from zeroplay.learn.samples import Samples
+from zeroplay.learn.selfplay import play_games
 from zeroplay.learn.training import learning_rate
 from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 from zeroplay.play.arena import match_result
@@ -39,10 +40,10 @@ from zeroplay.search.searcher import Searcher
 
 def fake_samples(rows: int, games: int = 1) -> Samples:
     n = rows
-    return Samples(np.zeros((n, 2, 3, 3), np.float32), np.ones((n, 9), np.bool_),
-                   np.full((n, 9), 1 / 9, np.float32), np.zeros(n, np.float32),
-                   np.zeros(n, np.int16), np.zeros(n, np.float32),
-                   (np.arange(n) * games // n).astype(np.int32))
+    return Samples(planes=np.zeros((n, 2, 3, 3), np.float32), legal=np.ones((n, 9), np.bool_),
+                   policy=np.full((n, 9), 1 / 9, np.float32), value=np.zeros(n, np.float32),
+                   ply=np.zeros(n, np.int16), search_value=np.zeros(n, np.float32),
+                   game=(np.arange(n) * games // n).astype(np.int32))
 
 
 # ---- the replay buffer -----------------------------------------------------------------
@@ -257,16 +258,8 @@ TIMINGS = {"seconds", "wall_seconds", "games_per_second", "positions_per_second"
            "inference_seconds", "search_seconds"}
 
 
-class Crash(BaseException):
-    pass
-
-
 def _without_timings(value):
-    if isinstance(value, dict):
-        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
-    if isinstance(value, list):
-        return [_without_timings(v) for v in value]
-    return value
+    return without(value, TIMINGS.__contains__)
 
 
 def folder_contents(folder: Path) -> dict:
@@ -294,23 +287,18 @@ def assert_same(a: dict, b: dict) -> None:
     assert a["metrics"] == b["metrics"]
     assert a["rows"].keys() == b["rows"].keys()
     for i in a["rows"]:
-        for name in Samples.FIELDS:
+        for name in Samples.field_names():
             assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
     for which in ("best", "last"):
         for key, tensor in a[which].items():
             assert torch.equal(tensor, b[which][key]), (which, key)
 
 
-def start_run(folder: Path) -> Run:
-    return Run.open(folder, "tictactoe", TINY, torch.device("cpu"), quiet=True,
-                    precision="float32")
-
-
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> dict:
     """The uninterrupted run's folder after iterations 2 and 3."""
     folder = tmp_path_factory.mktemp("whole") / "run"
-    run = start_run(folder)
+    run = start_selfplay_run(folder)
     run.run(2)
     after_two = folder_contents(folder)
     run.run(3)
@@ -318,18 +306,10 @@ def uninterrupted(tmp_path_factory) -> dict:
 
 
 @pytest.mark.parametrize("point", WRITE_POINTS)
-def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, monkeypatch, point,
+def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, crash_at, point,
                                                          uninterrupted):
     folder = tmp_path / "run"
-
-    def crash(code):  # in place of os._exit: what a kill -9 at that point leaves
-        raise Crash
-
-    monkeypatch.setenv(run_module.CRASH_AT_ENV, f"{point}:2")
-    monkeypatch.setattr(os, "_exit", crash)
-    with pytest.raises(Crash):
-        start_run(folder).run(3)
-    monkeypatch.delenv(run_module.CRASH_AT_ENV)
+    crash_at(point, 2, lambda: start_selfplay_run(folder).run(3))
     committed = json.loads((folder / "state.json").read_text())["iteration"]
     assert committed == (2 if point in ("saving:best", "saving:cleanup") else 1)
     resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
@@ -393,12 +373,12 @@ def test_proven_roots_teach_only_the_moves_that_keep_the_result():
 
 def test_a_run_folder_of_the_old_layout_resumes_and_is_converted(tmp_path):
     folder = tmp_path / "run"
-    start_run(folder).run(1)
+    start_selfplay_run(folder).run(1)
     # Rewrite it as the loop before versioned files left it: one replay.npz with a
     # generation column, optimizer.pt, a state.json naming neither.
     samples = read_samples(folder / "samples" / "0001.npz")
     np.savez(folder / "replay.npz", generation=np.ones(len(samples), dtype=np.int32),
-             **{name: getattr(samples, name) for name in Samples.FIELDS if name != "game"})
+             **{name: getattr(samples, name) for name in Samples.field_names() if name != "game"})
     (folder / "optimizer_0001.pt").rename(folder / "optimizer.pt")
     (folder / "samples" / "0001.npz").unlink()
     state = json.loads((folder / "state.json").read_text())

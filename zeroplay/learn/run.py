@@ -36,7 +36,8 @@ from tqdm import tqdm
 from zeroplay.evaluate.mistakes import load_positions, raw_network_mistake_rate
 from zeroplay.games import Game, get_game
 from zeroplay.learn import runfolder
-from zeroplay.learn.actors import ActorSettings, actor_summary, make_actors, merge_deliveries
+from zeroplay.learn.actors import ActorBackend, ActorSettings, actor_summary, merge_deliveries
+from zeroplay.learn.backends import make_actors
 from zeroplay.learn.config import (
     GatingConfig,
     RunConfig,
@@ -51,7 +52,6 @@ from zeroplay.learn.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported
 from zeroplay.learn.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
 from zeroplay.learn.runfolder import RunFolderError
 from zeroplay.learn.runfolder import folder_lock as folder_lock  # re-exported for the commands
-from zeroplay.learn.runfolder import reached as _reached
 from zeroplay.learn.training import held_out_losses, make_optimizer, train
 from zeroplay.net.checkpoint import load_checkpoint, save_checkpoint
 from zeroplay.net.network import NetworkEvaluator, PolicyValueNet, compute_dtype
@@ -120,11 +120,9 @@ class Run:
         opponent = config.evaluation.opponent
         self.reference = make_agent(opponent, self.game, seed=1) if opponent else None
         self.actor_settings = actors or ActorSettings()
-        self._actors = None  # started with the first iteration (zeroplay.learn.actors)
-        # The run's wall time: what earlier sessions committed plus this one's since it
-        # began opening the folder, loading and commits included.
-        self._opened = time.perf_counter()
-        self._wall_at_open = 0.0
+        # started with the first iteration (zeroplay.learn.backends.make_actors)
+        self._actors: ActorBackend | None = None
+        self.clock = runfolder.RunClock()  # the run's wall time, over all its sessions
 
     # ---- starting and resuming ----------------------------------------------------------
     @classmethod
@@ -138,23 +136,18 @@ class Run:
         recorded (``zeroplay.learn.runfolder.check_resumed_config``). ``actors`` says where
         self-play runs (default: in this process); ``close`` stops them."""
         folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise RunError(f"{folder} is a file, not a run folder")
-        config_path = folder / "config.toml"
-        if config_path.exists():
-            stored = from_toml(config_path.read_text(), game)
+        recorded = runfolder.recorded_config(folder, RunError)
+        if recorded is not None:
+            stored = from_toml(recorded, game)
             if config is not None:
                 if init is not None:  # the run's network came from it, not from config
                     config = replace(config, network=stored.network)
-                done = int((runfolder.read_state(folder) or {}).get("iteration", 0))
                 stored = runfolder.check_resumed_config(folder, stored, validate(config),
-                                                        override_config, done, to_toml,
+                                                        override_config, to_toml,
                                                         error=RunError)
             run = cls(folder, stored, device, quiet, precision, actors)
             run._resume()
             return run
-        if folder.exists() and any(folder.iterdir()):
-            raise RunError(f"{folder} is not empty and holds no run (no config.toml)")
         if config is None:
             config = default_config(game)
         start_net = None
@@ -167,7 +160,7 @@ class Run:
         if start_net is not None:
             save_checkpoint(run._checkpoint(0), start_net, 0, 0, extra={"init": str(init)})
             run._publish_best(0)
-        runfolder.write_text(config_path, to_toml(config))
+        runfolder.write_text(folder / runfolder.CONFIG_FILE, to_toml(config))
         return run
 
     def _resume(self) -> None:
@@ -177,13 +170,13 @@ class Run:
             return  # interrupted before the first iteration finished: start afresh
         # A run from before versioned files: one optimizer.pt, no wall time.
         self.state = {**self.state, "optimizer": "optimizer.pt", **stored}
-        self._wall_at_open = float(self.state["wall_seconds"])
+        self.clock.resume(self.state["wall_seconds"])
         # Training on with a fresh optimiser would silently be another run.
         if self.state["optimizer"]:
             runfolder.require_file(self.folder, self.state["optimizer"], "the optimiser state",
                                    RunError)
         done = self.state["iteration"]
-        self.metrics = runfolder.read_jsonl(self.folder / "metrics.jsonl", up_to=done)
+        self.metrics = runfolder.read_jsonl(self.folder / runfolder.METRICS_FILE, up_to=done)
         if "replay" in self.state:
             self.buffer.load(self.folder, self.state["replay"])
         elif (self.folder / "replay.npz").exists():
@@ -213,9 +206,6 @@ class Run:
         """Copy a generation's checkpoint to ``best.pt`` (atomically, like every file here),
         unless it already is that copy."""
         runfolder.copy_file(self._checkpoint(generation), self.folder / "best.pt")
-
-    def _wall_seconds(self) -> float:
-        return self._wall_at_open + time.perf_counter() - self._opened
 
     def _latest_and_best(self) -> tuple[PolicyValueNet, PolicyValueNet]:
         if self.iteration == 0 and not self._checkpoint(0).exists():
@@ -293,7 +283,7 @@ class Run:
             # The run's own time so far, up to this commit (resumes add up, loading and
             # commits included; time stopped is not counted): the x axis of strength
             # against minutes.
-            "wall_seconds": self._wall_seconds(),
+            "wall_seconds": self.clock.seconds(),
         }
         with runfolder.interrupts_deferred():
             self._commit(record, latest, optimizer, elo)
@@ -306,7 +296,7 @@ class Run:
         given iteration k + 1's games now, so they play them while the learner trains
         this one, with a network the learner already has. Either way the games depend on
         the seed alone, not on the actors' timing."""
-        _reached("selfplay", iteration)
+        runfolder.reached("selfplay", iteration)
         actors = self.actors()
         ahead = [iteration, iteration + 1] if actors.remote else [iteration]
         for planned in ahead:
@@ -336,7 +326,7 @@ class Run:
                 return record["best_generation"]
         return 0
 
-    def actors(self):
+    def actors(self) -> ActorBackend:
         """The self-play actors, started on first use."""
         if self._actors is None:
             self._actors = make_actors(self.actor_settings, self.config.game,
@@ -359,7 +349,7 @@ class Run:
             optimizer.load_state_dict(torch.load(self.folder / self.state["optimizer"],
                                                  map_location=self.device, weights_only=True))
         started = time.perf_counter()
-        _reached("training", iteration)
+        runfolder.reached("training", iteration)
         with self._bar(cfg.steps_per_iteration, f"{self._label(iteration)} training") as bar:
             stats = train(latest, optimizer, self.game, self.buffer.training, cfg, iteration,
                           rng, on_step=lambda: bar.update(1), dtype=self.dtype)
@@ -368,7 +358,7 @@ class Run:
     def _gate(self, latest: PolicyValueNet, best: PolicyValueNet, iteration: int,
               seed: int) -> MatchResult | None:
         """The new network against the best (None when gating plays no games)."""
-        _reached("gating", iteration)
+        runfolder.reached("gating", iteration)
         gate = self.config.gating
         if gate.games == 0:
             return None
@@ -434,29 +424,29 @@ class Run:
         crash before it leaves the last committed iteration as it was; after it, the
         resumed run redoes what follows (``_after_commit``)."""
         iteration = record["iteration"]
-        _reached("saving:checkpoint", iteration)
+        runfolder.reached("saving:checkpoint", iteration)
         save_checkpoint(self._checkpoint(iteration), latest, iteration,
                         record["training_steps"], extra={"elo": record["elo"]})
-        _reached("saving:optimizer", iteration)
+        runfolder.reached("saving:optimizer", iteration)
         optimizer_name = f"optimizer_{iteration:04d}.pt"
         optimizer_bytes = io.BytesIO()
         torch.save(optimizer.state_dict(), optimizer_bytes)
         atomic_write_bytes(self.folder / optimizer_name,
                            lambda handle: handle.write(optimizer_bytes.getvalue()))
-        _reached("saving", iteration)  # the SIGINT test's mid-save point
-        _reached("saving:samples", iteration)
+        runfolder.reached("saving", iteration)  # the SIGINT test's mid-save point
+        runfolder.reached("saving:samples", iteration)
         self.buffer.save(self.folder)
-        _reached("saving:metrics", iteration)
+        runfolder.reached("saving:metrics", iteration)
         metrics = [*self.metrics, record]
-        runfolder.write_jsonl(self.folder / "metrics.jsonl", metrics)
-        _reached("saving:state", iteration)
+        runfolder.write_jsonl(self.folder / runfolder.METRICS_FILE, metrics)
+        runfolder.reached("saving:state", iteration)
         state = {"iteration": iteration, "best_generation": record["best_generation"],
                  "training_step": record["training_steps"], "elo": elo,
                  "optimizer": optimizer_name, "replay": self.buffer.state(),
                  "wall_seconds": record["wall_seconds"]}
         runfolder.commit(self.folder, state)
         self.state, self.metrics = state, metrics
-        _reached("saving:best", iteration)
+        runfolder.reached("saving:best", iteration)
         self._after_commit()
 
     def _after_commit(self) -> None:
@@ -464,11 +454,9 @@ class Run:
         no file the state no longer needs (older optimisers, evicted samples, the
         pre-versioning ``optimizer.pt`` and ``replay.npz``, temporary files)."""
         self._publish_best(self.state["best_generation"])
-        _reached("saving:cleanup", self.iteration)
-        keep = self.state["optimizer"]
-        for path in self.folder.glob("optimizer*.pt"):
-            if path.name != keep:
-                path.unlink()
+        runfolder.reached("saving:cleanup", self.iteration)
+        runfolder.remove_files_not_named(self.folder, ("optimizer*.pt",),
+                                         {self.state["optimizer"]})
         if "replay" in self.state:
             self.buffer.remove_stale_files(self.folder)
             legacy = self.folder / "replay.npz"
