@@ -1,6 +1,7 @@
 """No module reaches into another's private names: ``from m import _helper`` and
-``m._helper`` (for a project module ``m``) are refused in the package and in benchmarks/. A
-helper two modules share is public, with a docstring, in the lower of the two."""
+``m._helper`` (for a project module ``m``) are refused in the package, benchmarks/ and tests/. A
+helper two modules share is public, with a docstring, in the lower of the two. The tests
+keep the same rule."""
 
 from __future__ import annotations
 
@@ -47,6 +48,11 @@ def test_the_package_uses_no_other_modules_private_names():
 
 def test_benchmarks_use_no_private_names():
     assert private_uses(script_files("benchmarks")) == []
+
+
+def test_tests_use_no_private_names():
+    # Tests go through the same doors as users and the rest of the code.
+    assert private_uses(script_files("tests")) == []
 
 
 def test_the_check_sees_both_forms(tmp_path):

@@ -140,9 +140,9 @@ def test_the_learner_leaves_the_local_actors_their_cores(monkeypatch):
     monkeypatch.setattr(threads, "AUTOMATIC_MOST_THREADS", 8)  # sizing by cores alone
     before = torch.get_num_threads()
     try:
-        selfplay._share_cores(ActorSettings(workers=1, threads=1))
+        selfplay.share_cores(ActorSettings(workers=1, threads=1))
         assert torch.get_num_threads() == 3  # 4 usable cores (the quota), 1 for the actor
-        selfplay._share_cores(ActorSettings(workers=2, threads=2))
+        selfplay.share_cores(ActorSettings(workers=2, threads=2))
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)

@@ -64,7 +64,7 @@ def actor_settings(args: argparse.Namespace) -> ActorSettings:
                          timeout=args.actor_timeout)
 
 
-def _share_cores(actors: ActorSettings) -> None:
+def share_cores(actors: ActorSettings) -> None:
     """Leave the cores that actors on this machine use to them: a learner with one torch
     thread a usable core besides would oversubscribe them (each process then runs several
     times slower). ZEROPLAY_THREADS or an explicit OMP_NUM_THREADS wins; actors on a
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     # A file, or a shipped network's name (e.g. tictactoe), found before the folder is made.
     init = resolve_checkpoint(args.init) if args.init else None
     actors = actor_settings(args)
-    _share_cores(actors)
+    share_cores(actors)
     # Held before anything is read or written (a new run's folder is made for it), so that
     # two commands never both write one folder.
     with folder_lock(folder, "selfplay"):
