@@ -19,9 +19,11 @@ defines both; ``games/registry.py`` lists the modules.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+import tomllib
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 from numba import njit
@@ -29,6 +31,10 @@ from numba import njit
 STATE_SIZE = 4
 STONES, OCCUPIED, PLY, STATUS = 0, 1, 2, 3
 ONGOING, LAST_MOVER_WON, DRAW, TO_MOVE_WON = 0, 1, 2, 3
+# The stages positions are labelled by (``Game.stage``): eval's rates and training's value
+# loss are split by them.
+STAGES = ("opening", "middle", "end")
+MOVE_SEPARATORS = " ,"  # what may stand between the moves of a sequence
 
 
 @njit(cache=True, inline="always")
@@ -83,9 +89,88 @@ class AgentDefaults:
     opening_moves: int = 0  # random moves that open each pair of arena games
 
 
+class PerfectPlayer(Protocol):
+    """A game's exact solver, as the ``perfect`` agent, ``eval``, hints and the web board use
+    it. A game that has one returns it from ``Game.perfect_player()``."""
+
+    # Whether it answers every position at once and the reachable non-terminal positions can
+    # be listed and solved in a second or so: then they are eval's default position set
+    # (``zeroplay.play.perfect.solve_all``) and the agent needs no fallback.
+    exhaustive: bool
+
+    def move_scores(self, state: np.ndarray, seconds: float) -> np.ndarray | None:
+        """Each action's score for the side to move (int64; the sign is the outcome: > 0 a
+        win, 0 a draw, < 0 a loss; larger is better), any value at illegal actions; None
+        when it did not finish within ``seconds``."""
+        ...
+
+    def describe_score(self, state: np.ndarray, score: int) -> str:
+        """A score of ``move_scores`` in words, e.g. "a win in 3 moves"."""
+        ...
+
+
+class ReferenceRules(Protocol):
+    """An independent implementation of a game's rules (sharing no code with it), which the
+    conformance kit plays side by side with the game. Positions are its own objects."""
+
+    def initial(self) -> Any: ...
+
+    def legal(self, position: Any) -> list[int]:
+        """The legal actions (the game's numbering), none once the game is over."""
+        ...
+
+    def play(self, position: Any, action: int) -> Any:
+        """A new position with ``action`` played."""
+        ...
+
+    def winner(self, position: Any) -> int | None:
+        """1 or 2, 0 for a draw, None while the game goes on."""
+        ...
+
+    def board(self, position: Any) -> list[int]:
+        """Each cell's owner, 0 empty, 1 or 2, numbered as ``Game.landing_cell``'s cells."""
+        ...
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the conformance kit (``zeroplay.games.testing``) checks a game against, known
+    from outside its code: counts from the literature and/or an independent implementation."""
+
+    # Distinct positions after exactly n actions from the start, n = 0, 1, 2, ... (the first
+    # must be 1). Enumerated by the kit, so list only as many plies as take a second or so.
+    positions_by_ply: tuple[int, ...] = ()
+    games: int | None = None  # every distinct game from the start to its end (small games)
+    positions: int | None = None  # distinct reachable positions, finished ones included
+    rules: ReferenceRules | None = None  # played side by side with the game on random games
+
+
+@dataclass(frozen=True)
+class PositionRange:
+    """Named positions a game declares for ``eval --range``: per label file (by name), its
+    mistake-possible positions after the first ``skip``, ``count`` of them
+    (``sets[name] = (skip, count)``, None: all). The label files are the user's
+    (``--positions``) unless ``folder`` names shipped ones (a folder under ``zeroplay/data``)."""
+
+    description: str
+    sets: Mapping[str, tuple[int, int | None]]
+    folder: str | None = None
+
+
+def read_run_defaults(path: Path) -> dict[str, Any]:
+    """A game's default training recipe: the TOML file beside its module (sections and keys
+    of ``zeroplay.learn.config.RunConfig``)."""
+    with path.open("rb") as file:
+        return tomllib.load(file)
+
+
 @dataclass(frozen=True)
 class Game:
-    """Static description of a game plus thin Python wrappers around its compiled rules."""
+    """Static description of a game plus thin Python wrappers around its compiled rules.
+
+    Besides its rules a game declares everything the rest of zeroplay asks about it: its
+    notation and help text, its stages, its perfect player, its shipped position sets, its
+    training recipe and agent defaults, and a reference the conformance kit checks it by."""
 
     name: str
     game_id: int
@@ -100,6 +185,27 @@ class Game:
     # (sections and keys of ``zeroplay.learn.config.RunConfig``; the rest keep its defaults).
     run_defaults: Mapping[str, Any] = field(repr=False, default_factory=dict)
     agent_defaults: AgentDefaults = field(repr=False, default_factory=AgentDefaults)
+    title: str = ""  # the name in prose ("Connect Four"); empty: ``name``
+    move_help: str = ""  # what a move is, for help and errors; empty: "a move number 1-N"
+    example_moves: str = ""  # a short move sequence for help texts; empty: the first two
+    pass_action: int | None = None  # an action that places nothing (legal when the rules say)
+    has_winning_line: bool = False  # a win is a line of stones (``winning_line`` gives it)
+    # The last stone count (stones on the board) of the opening and of the middle game; None:
+    # the board's cells split in three.
+    stage_bounds: tuple[int, int] | None = None
+    perfect_player: Callable[[], PerfectPlayer] | None = field(repr=False, default=None)
+    reference: Callable[[], Reference] | None = field(repr=False, default=None)
+    # Eval's default label file, a name under ``zeroplay/data`` (a game whose perfect player
+    # is exhaustive needs none: its solved positions are the default).
+    default_positions: str | None = None
+    position_ranges: Mapping[str, PositionRange] = field(repr=False, default_factory=dict)
+    openspiel_name: str | None = None  # the same game in OpenSpiel (``bench``'s comparison)
+
+    def __post_init__(self) -> None:
+        if not self.title:
+            object.__setattr__(self, "title", self.name)
+        if not self.move_help:
+            object.__setattr__(self, "move_help", f"a move number 1-{self.num_actions}")
 
     # ---- state -------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -118,8 +224,8 @@ class Game:
             return None
         if state[STATUS] == DRAW:
             return 0
-        last_mover = 1 if state[PLY] % 2 == 1 else 2
-        return last_mover if state[STATUS] == LAST_MOVER_WON else 3 - last_mover
+        to_move = self.to_move(state)
+        return 3 - to_move if state[STATUS] == LAST_MOVER_WON else to_move
 
     def terminal_value(self, state: np.ndarray) -> float:
         """Result of a finished game from the view of the side to move (-1, 0 or 1)."""
@@ -173,47 +279,99 @@ class Game:
             )
         return int(text) - 1
 
+    def move_names(self) -> list[str]:
+        """Every action's name in the notation (``format_move``), by action."""
+        return [self.format_move(action) for action in range(self.num_actions)]
+
+    def split_moves(self, text: str) -> list[str]:
+        """A move sequence's moves, e.g. ``"4453"`` -> ``["4", "4", "5", "3"]``: the longest
+        move name at each point, spaces and commas between moves skipped. ``IllegalMoveError``
+        (with the move's index and the character there) where no move name fits."""
+        return [name for _, name in self._split(text)]
+
+    def _split(self, text: str) -> Iterator[tuple[int, str]]:
+        # A generator, so that play_sequence reports an illegal move before a later typo.
+        names = sorted(set(self.move_names()), key=len, reverse=True)
+        text = text.strip()
+        index = position = 0
+        while position < len(text):
+            if text[position] in MOVE_SEPARATORS:
+                position += 1
+                continue
+            found = next((name for name in names if text.startswith(name, position)), None)
+            if found is None:
+                bad = text[position]
+                raise IllegalMoveError(f"move {index + 1} ({bad!r}): not a move, expected "
+                                       f"{self.move_help}", index, bad)
+            yield index, found
+            index += 1
+            position += len(found)
+
     def play_sequence(self, moves: str) -> tuple[np.ndarray, list[int]]:
-        """The state after a move sequence such as ``4453``, and its actions.
+        """The state after a move sequence such as ``4453`` (split as ``split_moves`` does),
+        and its actions.
 
         Raises ``IllegalMoveError`` naming the first offending move and its (0-based) index.
         """
-        if self.num_actions > 9:
-            raise NotImplementedError("single-character notation needs at most 9 actions")
-        moves = moves.strip()
-        highest = str(self.num_actions)
         state = self.initial_state()
         actions: list[int] = []
-        for index, char in enumerate(moves):
-            if not "1" <= char <= highest:
-                raise IllegalMoveError(
-                    f"move {index + 1} ({char!r}): not a move, expected 1-{highest}",
-                    index, char)
-            action = ord(char) - ord("1")
+        for index, name in self._split(moves):
+            action = self.parse_move(name)
             if state[STATUS] != ONGOING or not self.rules.is_legal(state, action):
                 reason = ("the game is already over" if state[STATUS] != ONGOING
                           else self.illegal_reason)
-                raise IllegalMoveError(f"move {index + 1} ({char!r}): {reason}", index, char)
+                raise IllegalMoveError(f"move {index + 1} ({name!r}): {reason}", index, name)
             self.rules.apply_action(state, action)
             actions.append(action)
         return state, actions
 
-    def format_sequence(self, actions: list[int]) -> str:
-        return "".join(self.format_move(a) for a in actions)
+    def format_sequence(self, actions: Sequence[int]) -> str:
+        """Moves in the notation, joined by nothing when no move name is a prefix of another
+        (so they still split back), else by spaces."""
+        return self._move_separator().join(self.format_move(a) for a in actions)
+
+    def _move_separator(self) -> str:
+        names = self.move_names()
+        prefixed = any(a != b and b.startswith(a) for a in names for b in names)
+        return " " if prefixed else ""
+
+    def stage(self, state: np.ndarray) -> str:
+        """The stage (``STAGES``) of a position, by the stones on the board
+        (``stage_bounds``)."""
+        return STAGES[self.stage_index(self.stones(state))]
+
+    def stage_index(self, stones: int | np.ndarray) -> np.ndarray:
+        """0 opening, 1 middle, 2 end for positions with ``stones`` stones on the board."""
+        first, second = self.stage_limits()
+        return (np.asarray(stones) > first).astype(np.int64) + (np.asarray(stones) > second)
+
+    def stage_limits(self) -> tuple[int, int]:
+        """``stage_bounds``, or the board's cells split in three."""
+        if self.stage_bounds is not None:
+            return self.stage_bounds
+        cells = self.board_shape[0] * self.board_shape[1]
+        return cells // 3 - 1, 2 * cells // 3 - 1
+
+    @staticmethod
+    def stones(state: np.ndarray) -> int:
+        """The stones on the board."""
+        return bin(int(state[OCCUPIED])).count("1")
 
     @property
     def illegal_reason(self) -> str:
         return "illegal move"
 
     # ---- display ------------------------------------------------------------------------
-    def landing_cell(self, state: np.ndarray, action: int) -> int:
+    def landing_cell(self, state: np.ndarray, action: int) -> int | None:
         """The board cell (``row * cols + col``, row 0 at the top, as in the planes) that
-        ``action`` fills when played at ``state``."""
+        ``action`` fills when played at ``state``; None for a move that places nothing (a
+        pass)."""
         raise NotImplementedError
 
     def winning_line(self, state: np.ndarray) -> list[int]:
-        """The cells of the line that ended the game (the last mover's), or [] if none."""
-        raise NotImplementedError
+        """The cells of the line that won the game, or [] (a draw, a game going on, or a game
+        whose wins are no line: ``has_winning_line`` False)."""
+        return []
 
     def format_cell(self, cell: int) -> str:
         """A cell (``landing_cell``'s numbering) in words a player reads."""

@@ -8,6 +8,7 @@ The state's ``STONES`` field holds the side to move's stones and ``OCCUPIED`` ev
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -21,9 +22,13 @@ from zeroplay.games.base import (
     STONES,
     AgentDefaults,
     Game,
+    PerfectPlayer,
+    PositionRange,
+    Reference,
     Rules,
     Symmetry,
     cell_of_player,
+    read_run_defaults,
     spaced_row,
     styled,
 )
@@ -149,23 +154,46 @@ class ConnectFour(Game):
         return "\n".join(rows)
 
 
-# The configuration ``zeroplay selfplay --game connect4`` starts from (README: the settings
-# table and "Learning loop v2").
-RUN_DEFAULTS = {
-    # Sized for a 2-core machine without AMX (float32) with one actor beside the learner
-    # (--workers 1): 180 iterations in about 2 hours there. Half the simulations and twice the
-    # games of the earlier 6x96 recipe learned faster per minute (README, "Shipped checkpoints").
-    "iterations": 180,
-    "network": {"blocks": 4, "channels": 48, "value_hidden": 32},
-    "selfplay": {"games_per_iteration": 256, "simulations": 80, "temperature_moves": 10,
-                 "random_opening_moves": 10},
-    "training": {"batch_size": 256, "steps_per_iteration": 120, "learning_rate": 2e-3,
-                 "learning_rate_decay": 0.9885, "min_learning_rate": 3e-5,
-                 "window_min_positions": 25_000,
-                 "value_target_search_weight": 0.5},
-    # No gating match: 30 games cannot tell a better network (README, "Gating").
-    "gating": {"games": 0, "always_promote": True, "opening_moves": 2},
-    "evaluation": {"opponent": "mcts:1000", "games": 20, "simulations": 200, "every": 25},
+def _perfect_player() -> PerfectPlayer:
+    from zeroplay.games.connect4_solver import PerfectConnect4
+
+    return PerfectConnect4()
+
+
+def _reference() -> Reference:
+    from zeroplay.games.reference_rules import PlainRules
+
+    # Distinct positions after n plies (OEIS A212693, John Tromp's counts).
+    return Reference(positions_by_ply=(1, 7, 49, 238, 1120, 4263, 16422),
+                     rules=PlainRules("connect4"))
+
+
+# Pascal Pons' six test sets (http://blog.gamesolver.org/solving-connect-four/02-test-protocol/),
+# which ``eval --positions`` reads from his labels folder.
+PONS_SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
+# Fresh positions in Pons' six categories, labelled by the project's solver
+# (benchmarks/make_certification_positions.py): a folder under zeroplay/data.
+CERTIFY_FOLDER = "certify"
+# The one place these ranges are defined (``zeroplay eval --range``,
+# ``benchmarks/connect4_strength.py --range``). What has been seen, in mistake-possible
+# positions of Pons' sets: the first 200 of all six (the README's agent figures, by which
+# recipes were chosen; the raw figures' first 200 rows lie within them); every later one of
+# Begin-Medium, Begin-Hard and Middle-Medium (the search tuning of commit 62ad523, --skip 200
+# --positions 400: 302, 315 and 381, all there are); all of Middle-Easy (whole-set figures in
+# the README). So only End-Easy and Begin-Easy have Pons positions that nothing has seen, and
+# the certification set is made of fresh ones.
+POSITION_RANGES = {
+    "tune": PositionRange("the first 200 mistake-possible positions of each of Pons' six sets "
+                          "(recipes were chosen by them)",
+                          {name: (0, 200) for name in PONS_SETS}),
+    "certify": PositionRange("the shipped certification set: 200 fresh mistake-possible "
+                             "positions in each of Pons' six categories, in none of his sets, "
+                             "labelled by the project's solver; no tuning has seen them",
+                             {name: (0, None) for name in PONS_SETS}, CERTIFY_FOLDER),
+    "unseen-pons": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) "
+                                 "and Begin-Easy (Test_L1_R1), the only Pons positions no "
+                                 "tuning has seen",
+                                 {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
 }
 
 CONNECT4 = GAME = ConnectFour(
@@ -178,7 +206,21 @@ CONNECT4 = GAME = ConnectFour(
     max_game_length=WIDTH * HEIGHT,
     symmetries=(Symmetry("identity", np.arange(HEIGHT * WIDTH), np.arange(WIDTH)), _mirror()),
     rules=Rules(legal_mask, is_legal, apply_action, encode),
-    run_defaults=RUN_DEFAULTS,
+    # The configuration ``zeroplay selfplay --game connect4`` starts from.
+    run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
     # 800 simulations and half the leaf value from playouts: README, "Shipped checkpoints".
     agent_defaults=AgentDefaults(simulations=800, rollout_weight=0.5, opening_moves=2),
+    title="Connect Four",
+    move_help="a column number 1-7",
+    example_moves="4453",
+    has_winning_line=True,
+    # Pons' test sets: L1 at most 14 stones on the board, L2 15-28, L3 more.
+    stage_bounds=(14, 28),
+    perfect_player=_perfect_player,
+    reference=_reference,
+    # Package data (found in a wheel install too); benchmarks/make_connect4_positions.py
+    # rebuilds it.
+    default_positions="connect4_positions.tsv",
+    position_ranges=POSITION_RANGES,
+    openspiel_name="connect_four",
 )

@@ -492,3 +492,29 @@ def label_row(moves: str, scores: np.ndarray) -> tuple[str, int, bool]:
     text = ",".join(str(int(s)) if ok else "x" for s, ok in zip(scores, legal, strict=True))
     best_outcome = "".join(str(a + 1) for a in np.flatnonzero(keeps))
     return f"{moves}\t{best}\t{text}\t{best_outcome}", best, bool((legal & ~keeps).any())
+
+
+class PerfectConnect4:
+    """Connect Four's perfect player (``zeroplay.games.base.PerfectPlayer``): the solver,
+    given ``seconds`` a position; Pons' scores."""
+
+    exhaustive = False  # the opening can take the solver minutes: agents need a fallback
+
+    def __init__(self) -> None:
+        self.solver = Connect4Solver()
+
+    def move_scores(self, state: np.ndarray, seconds: float) -> np.ndarray | None:
+        scores, exact = self.solver.solve(state, seconds=seconds)
+        return scores.astype(np.int64) if exact else None
+
+    def describe_score(self, state: np.ndarray, score: int) -> str:
+        """A win or loss and how soon: the winner completes four with its
+        ``(22 - |score|)``th stone."""
+        if score == 0:
+            return "a draw"
+        ply = int(state[2])
+        if score > 0:
+            moves = 22 - score - ply // 2
+            return f"a win in {moves} move{'s' if moves != 1 else ''}"
+        moves = 22 + score - (ply + 1) // 2
+        return f"a loss in {moves} of the opponent's move{'s' if moves != 1 else ''}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -16,9 +17,12 @@ from zeroplay.games.base import (
     STONES,
     AgentDefaults,
     Game,
+    PerfectPlayer,
+    Reference,
     Rules,
     Symmetry,
     cell_of_player,
+    read_run_defaults,
     styled,
 )
 
@@ -130,21 +134,19 @@ class TicTacToe(Game):
         return "\n---+---+---\n".join(rows)
 
 
-# The configuration ``zeroplay selfplay --game tictactoe`` starts from (README: the settings
-# table); it reaches perfect play in about 2 minutes on a 2-core CPU.
-RUN_DEFAULTS = {
-    # README, "Shipped checkpoints": 40 iterations reach optimal play in all 4,520 positions
-    # in under a minute (the tuning runs are listed there).
-    "iterations": 40,
-    "network": {"blocks": 2, "channels": 32, "value_hidden": 32},
-    "selfplay": {"games_per_iteration": 128, "simulations": 64, "temperature_moves": 9,
-                 "random_move_fraction": 0.5},
-    "training": {"batch_size": 128, "steps_per_iteration": 100, "learning_rate": 5e-3,
-                 "cosine_iterations": 40, "min_learning_rate": 1e-5,
-                 "value_target_search_weight": 0.5, "window_min_positions": 10_000},
-    # AlphaZero's rule: every new network plays the next games, so no gating match.
-    "gating": {"games": 0, "always_promote": True, "opening_moves": 0},
-}
+def _perfect_player() -> PerfectPlayer:
+    from zeroplay.games.minimax import Solver
+
+    return Solver(TICTACTOE)
+
+
+def _reference() -> Reference:
+    from zeroplay.games.reference_rules import PlainRules
+
+    # The known counts: distinct positions after n moves (5,478 in all, finished ones
+    # included) and 255,168 distinct games.
+    return Reference(positions_by_ply=(1, 9, 72, 252, 756, 1260, 1520, 1140, 390, 78),
+                     games=255_168, positions=5_478, rules=PlainRules("tictactoe"))
 
 
 TICTACTOE = GAME = TicTacToe(
@@ -157,6 +159,16 @@ TICTACTOE = GAME = TicTacToe(
     max_game_length=NUM_CELLS,
     symmetries=_symmetries(),
     rules=Rules(legal_mask, is_legal, apply_action, encode),
-    run_defaults=RUN_DEFAULTS,
+    # The configuration ``zeroplay selfplay --game tictactoe`` starts from; it reaches
+    # perfect play in about 2 minutes on a 2-core CPU.
+    run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
     agent_defaults=AgentDefaults(simulations=200, rollout_weight=0.0, opening_moves=0),
+    title="tic-tac-toe",
+    move_help="a cell number 1-9 (rows from the top, left to right)",
+    example_moves="519",
+    has_winning_line=True,
+    stage_bounds=(2, 5),  # its 9 plies in three
+    perfect_player=_perfect_player,
+    reference=_reference,
+    openspiel_name="tic_tac_toe",
 )

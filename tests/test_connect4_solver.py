@@ -8,10 +8,10 @@ import time
 
 import numpy as np
 import pytest
-import reference_rules as rules
 from pons_sets import PONS
 
 from zeroplay.games import CONNECT4
+from zeroplay.games import reference_rules as rules
 from zeroplay.games.base import DRAW, STATUS
 from zeroplay.games.connect4_solver import FULL_COLUMN, Connect4Solver
 

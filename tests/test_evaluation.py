@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import reference_rules as rules
 
 from zeroplay.evaluate import mistakes as evaluation
 from zeroplay.evaluate.mistakes import (
@@ -24,6 +23,7 @@ from zeroplay.evaluate.mistakes import (
     solved_positions,
 )
 from zeroplay.games import CONNECT4, TICTACTOE
+from zeroplay.games import reference_rules as rules
 from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 from zeroplay.play.agents import Agent, Analysis, PolicyAgent, make_agent
 

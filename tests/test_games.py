@@ -9,11 +9,23 @@ import sys
 import numpy as np
 import pytest
 
-from zeroplay.games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game
+from zeroplay.games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game, tictactoe
+from zeroplay.games.base import (
+    DRAW,
+    LAST_MOVER_WON,
+    OCCUPIED,
+    ONGOING,
+    STATUS,
+    STONES,
+    TO_MOVE_WON,
+    Reference,
+)
 from zeroplay.games.make_dispatch import source
+from zeroplay.games.reference_rules import PlainRules
 from zeroplay.games.registry import GAME_MODULES
 from zeroplay.games.registry import GAME_MODULES as GAME_NAMES
 from zeroplay.games.testing import check_game
+from zeroplay.games.tictactoe import TicTacToe
 from zeroplay.learn.config import default_config
 from zeroplay.play.agents import make_agent
 
@@ -64,3 +76,102 @@ def test_the_kit_catches_a_broken_game():
 def test_agents_and_arena_take_their_defaults_from_the_game():
     assert make_agent(None, CONNECT4).config.simulations == 800  # the shipped network's
     assert make_agent(None, TICTACTOE).config.simulations == 200
+
+
+# ---- the kit's reference: bugs that keep a game consistent with itself ---------------------
+def _with_apply(game, apply_action):
+    """A copy of ``game`` whose moves are played by ``apply_action`` (checked without the
+    compiled dispatch, which still holds the real rules)."""
+    return dataclasses.replace(game, rules=dataclasses.replace(game.rules,
+                                                               apply_action=apply_action))
+
+
+def _rescored(game, won, draw_at):
+    """``game`` with its result after each move decided by ``won(mover's stones)`` and a
+    draw at ``draw_at`` stones."""
+    real = game.rules.apply_action
+
+    def apply_action(state, action):
+        real(state, action)
+        mover = int(state[STONES]) ^ int(state[OCCUPIED])
+        state[STATUS] = (LAST_MOVER_WON if won(mover) else
+                         DRAW if bin(int(state[OCCUPIED])).count("1") == draw_at else ONGOING)
+
+    return _with_apply(game, apply_action)
+
+
+# Both diagonal directions are left out: one alone the symmetry check catches (the mirror
+# image of a diagonal four is an anti-diagonal one).
+def _four_without_diagonals(stones):
+    for shift in (1, 7):  # columns and rows; the diagonals' shifts 6 and 8 left out
+        pairs = stones & (stones >> shift)
+        if pairs & (pairs >> (2 * shift)):
+            return True
+    return False
+
+
+def _three_without_diagonals(stones):
+    return any(stones & int(line) == int(line) for line in tictactoe.LINES[:-2])
+
+
+def _inverted_winner(game):
+    real = game.rules.apply_action
+
+    def apply_action(state, action):
+        real(state, action)
+        if state[STATUS] == LAST_MOVER_WON:
+            state[STATUS] = TO_MOVE_WON
+
+    return _with_apply(game, apply_action)
+
+
+@pytest.mark.parametrize(("broken", "words"), [
+    # Consistent with themselves, so the kit of before passed them: caught by the reference.
+    (_rescored(CONNECT4, _four_without_diagonals, 42), "the reference says"),
+    (_rescored(TICTACTOE, _three_without_diagonals, 9), "the reference says"),
+    (_rescored(TICTACTOE, tictactoe.has_three, 8), "the reference says"),  # a draw too soon
+    # The side to move may win now (TO_MOVE_WON), so only the reference tells this apart.
+    (_inverted_winner(CONNECT4), "winning_line|the reference says"),
+], ids=["connect4-no-diagonals", "tictactoe-no-diagonals", "tictactoe-early-draw",
+        "connect4-inverted-winner"])
+def test_the_kit_catches_rules_consistent_with_themselves(broken, words):
+    with pytest.raises(AssertionError, match=words):
+        check_game(broken, games=100, compiled=False)
+
+
+class _CentreStart(TicTacToe):
+    """Tic-tac-toe with a stone of player 2 in the centre before X's first move: a game that
+    starts with stones on the board (``owner`` 1 gives it to the wrong player)."""
+
+    def initial_state(self):
+        state = super().initial_state()
+        state[OCCUPIED] = 1 << 4
+        state[STONES] = state[OCCUPIED] if self.owner == 1 else 0  # the side to move's
+        return state
+
+
+class _CentreStartRules(PlainRules):
+    def initial(self):
+        position = super().initial()
+        position.board[1][1] = 2
+        return position
+
+
+def _centre_start(owner):
+    fields = {f.name: getattr(TICTACTOE, f.name) for f in dataclasses.fields(TICTACTOE)}
+    fields.update(max_game_length=8, example_moves="",
+                  reference=lambda: Reference(rules=_CentreStartRules("tictactoe")))
+    game = _CentreStart(**fields)
+    object.__setattr__(game, "owner", owner)
+    return game
+
+
+def test_the_kit_holds_a_game_that_starts_with_stones_and_catches_swapped_colours():
+    check_game(_centre_start(owner=2), games=50, compiled=False)
+    with pytest.raises(AssertionError, match="board differs"):
+        check_game(_centre_start(owner=1), games=50, compiled=False)
+
+
+def test_a_game_must_declare_a_reference():
+    with pytest.raises(AssertionError, match="declare a reference"):
+        check_game(dataclasses.replace(TICTACTOE, reference=None), games=5, compiled=False)

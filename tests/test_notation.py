@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import reference_rules as rules
 
 from zeroplay.games import CONNECT4, TICTACTOE, IllegalMoveError
+from zeroplay.games import reference_rules as rules
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 
@@ -54,6 +54,17 @@ def test_play_sequence_ignores_surrounding_whitespace(name):
     assert played == [1, 0]
 
 
+@pytest.mark.parametrize(("name", "text", "actions"), [
+    ("connect4", "4 4", [3, 3]), ("connect4", "44,5", [3, 3, 4]),
+    ("connect4", "4, 4 ,5", [3, 3, 4]),
+    ("tictactoe", "5 1,9", [4, 0, 8]),
+])
+def test_play_sequence_skips_spaces_and_commas_between_moves(name, text, actions):
+    game = GAMES[name]
+    assert game.split_moves(text) == [game.format_move(a) for a in actions]
+    assert game.play_sequence(text)[1] == actions
+
+
 @pytest.mark.parametrize("name", GAMES)
 def test_format_sequence_round_trip(name):
     game = GAMES[name]
@@ -88,8 +99,6 @@ BAD_SEQUENCES = [
     ("connect4", "9", 0, "9", "not a move"),
     ("connect4", "0", 0, "0", "not a move"),
     ("connect4", "4a", 1, "a", "not a move"),
-    ("connect4", "4 4", 1, " ", "not a move"),
-    ("connect4", "44,5", 2, ",", "not a move"),
     ("connect4", "4\t4", 1, "\t", "not a move"),
     ("connect4", "-1", 0, "-", "not a move"),
     ("connect4", "44٣", 2, "٣", "not a move"),  # an Arabic-Indic digit three

@@ -40,6 +40,8 @@ def installed(tmp_path_factory) -> Path:
             if "__pycache__" not in module.parts:
                 inside = module.relative_to(ROOT / folder).as_posix()
                 assert f"{installed_as}/{inside}" in names, inside
+    for recipe in (ROOT / "games").glob("*.toml"):  # each game's training recipe
+        assert f"zeroplay/games/{recipe.name}" in names, recipe.name
     assert {name.split("/")[0] for name in names} == {
         "zeroplay", "zeroplay-0.1.0.dist-info"}
     site = work / "site"

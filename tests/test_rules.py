@@ -6,10 +6,10 @@ from collections import Counter
 
 import numpy as np
 import pytest
-import reference_rules as rules
 from numba import njit
 
 from zeroplay.games import CONNECT4, TICTACTOE, Game, IllegalMoveError, dispatch
+from zeroplay.games import reference_rules as rules
 from zeroplay.games.base import OCCUPIED, STATE_SIZE, STATUS, STONES
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}

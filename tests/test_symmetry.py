@@ -6,9 +6,9 @@ import itertools
 
 import numpy as np
 import pytest
-import reference_rules as rules
 
 from zeroplay.games import CONNECT4, TICTACTOE
+from zeroplay.games import reference_rules as rules
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 

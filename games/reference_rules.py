@@ -1,7 +1,10 @@
-"""Independent plain-Python rules of tic-tac-toe and Connect Four, for checking ``games``.
+"""Independent plain-Python rules of tic-tac-toe and Connect Four, for checking ``games``:
+the built-in games' ``Reference.rules`` (``PlainRules``), which the conformance kit plays side
+by side with their compiled rules, and the tests' oracle.
 
-Nothing here is shared with ``games/``: boards are lists of lists of ``0`` (empty), ``1`` or
-``2`` (player), and wins are found by walking every row, column and diagonal of the board.
+Nothing here is shared with the games' own modules: boards are lists of lists of ``0``
+(empty), ``1`` or ``2`` (player), and wins are found by walking every row, column and
+diagonal of the board.
 ``board[0]`` is the TOP row for both games; a Connect Four stone dropped in a column lands on
 the lowest empty row, i.e. the highest row index that is still empty.
 
@@ -187,3 +190,25 @@ def encode(s: RefState) -> list[list[list[float]]]:
 
 def board_key(s: RefState) -> tuple[tuple[int, ...], ...]:
     return tuple(tuple(row) for row in s.board)
+
+
+class PlainRules:
+    """These rules as a ``zeroplay.games.base.ReferenceRules`` for the game called ``name``."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def initial(self) -> RefState:
+        return new_game(self.name)
+
+    def legal(self, position: RefState) -> list[int]:
+        return legal_moves(position)
+
+    def play(self, position: RefState, action: int) -> RefState:
+        return play(position, action)
+
+    def winner(self, position: RefState) -> int | None:
+        return position.result
+
+    def board(self, position: RefState) -> list[int]:
+        return [cell for row in position.board for cell in row]
