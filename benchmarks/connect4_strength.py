@@ -16,7 +16,7 @@ share where the agent's move is not among the moves that keep the best game-theo
 outcome (``labels/*.tsv``; see that folder's README). Give the folder with ``--pons``, e.g.
 ``../shared/benchmarks/connect4-pons``; nothing is copied into the project.
 
-Named ranges (``zeroplay.evaluate.mistakes.POSITION_RANGES``, which ``zeroplay eval --range``
+Named ranges (``zeroplay.games.connect4.POSITION_RANGES``, which ``zeroplay eval --range``
 shares): ``--range tune`` is the default selection (the first 200 mistake-possible
 positions of each set: what recipes were chosen by), ``--range certify`` the shipped
 certification set (fresh positions in the six categories, ``zeroplay/data/certify``; no
@@ -39,15 +39,15 @@ from pathlib import Path
 import numpy as np
 
 from zeroplay.evaluate.mistakes import (
-    PONS_SETS,
-    POSITION_RANGES,
     PositionSet,
     evaluate_agent,
+    range_folder,
     read_positions,
     select_range,
 )
 from zeroplay.evaluate.records import experiment_of, make_record, write_record
 from zeroplay.games import CONNECT4
+from zeroplay.games.connect4 import PONS_SETS, POSITION_RANGES
 from zeroplay.learn.config import ConfigError, typed_settings
 from zeroplay.play.agents import SearchAgent, make_agent
 from zeroplay.play.arena import play_match
@@ -175,7 +175,7 @@ def main() -> None:
         report["matches"][opponent] = result.as_dict()
         print(json.dumps({opponent: result.as_dict()}), flush=True)
     # A shipped range (certify) brings its own label files; the others are Pons'.
-    folder = POSITION_RANGES[args.range].folder if args.range else None
+    folder = range_folder(POSITION_RANGES[args.range]) if args.range else None
     labels_dir = folder or (args.pons / "labels" if args.pons else None)
     if labels_dir is not None:
         agent = with_search_options(

@@ -23,8 +23,9 @@ import sys
 import time
 from pathlib import Path
 
-from zeroplay.evaluate.mistakes import LABEL_HEADER, PONS_SETS
+from zeroplay.evaluate.mistakes import LABEL_HEADER
 from zeroplay.games import CONNECT4
+from zeroplay.games.connect4 import PONS_SETS
 from zeroplay.games.connect4_solver import Connect4Solver, label_row
 
 

@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.evaluate.mistakes import LABEL_HEADER, PONS_SETS
+from zeroplay.evaluate.mistakes import LABEL_HEADER
 from zeroplay.games import CONNECT4
+from zeroplay.games.connect4 import PONS_SETS
 from zeroplay.games.connect4_solver import Connect4Solver, label_row
 
 OUT = Path(__file__).resolve().parents[1] / "zeroplay" / "data" / "certify"

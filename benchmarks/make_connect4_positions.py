@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.evaluate.mistakes import STAGE_LAST_PLY, stage_index
+from zeroplay.evaluate.mistakes import stage_index
 from zeroplay.games import CONNECT4
+from zeroplay.games.base import STAGES
 from zeroplay.games.connect4_solver import Connect4Solver
 from zeroplay.play.agents import make_agent
 
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     network = make_agent(None, CONNECT4, seed=args.seed, simulations=0)
     solver = Connect4Solver()
-    kept: list[list[str]] = [[] for _ in STAGE_LAST_PLY["connect4"]] + [[]]
+    kept: list[list[str]] = [[] for _ in STAGES]
     seen: set[str] = set()
     tried = timeouts = 0
     started = time.perf_counter()

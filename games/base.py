@@ -328,9 +328,11 @@ class Game:
     def format_sequence(self, actions: Sequence[int]) -> str:
         """Moves in the notation, joined by nothing when no move name is a prefix of another
         (so they still split back), else by spaces."""
-        return self._move_separator().join(self.format_move(a) for a in actions)
+        return self.move_separator().join(self.format_move(a) for a in actions)
 
-    def _move_separator(self) -> str:
+    def move_separator(self) -> str:
+        """What ``format_sequence`` puts between moves: nothing, or a space where one move
+        name is a prefix of another."""
         names = self.move_names()
         prefixed = any(a != b and b.startswith(a) for a in names for b in names)
         return " " if prefixed else ""
@@ -372,6 +374,13 @@ class Game:
         """The cells of the line that won the game, or [] (a draw, a game going on, or a game
         whose wins are no line: ``has_winning_line`` False)."""
         return []
+
+    def cell_owners(self, state: np.ndarray) -> np.ndarray:
+        """Each cell's owner (``landing_cell``'s numbering): 0 empty, 1 or 2; read from the
+        planes, whose first two hold the side to move's stones and the opponent's."""
+        planes = self.encode(state)[:2].reshape(2, -1)
+        to_move = self.to_move(state)
+        return np.where(planes[0] > 0, to_move, np.where(planes[1] > 0, 3 - to_move, 0))
 
     def format_cell(self, cell: int) -> str:
         """A cell (``landing_cell``'s numbering) in words a player reads."""

@@ -501,7 +501,13 @@ class PerfectConnect4:
     exhaustive = False  # the opening can take the solver minutes: agents need a fallback
 
     def __init__(self) -> None:
-        self.solver = Connect4Solver()
+        self._solver: Connect4Solver | None = None  # its 64 MiB table made on first use
+
+    @property
+    def solver(self) -> Connect4Solver:
+        if self._solver is None:
+            self._solver = Connect4Solver()
+        return self._solver
 
     def move_scores(self, state: np.ndarray, seconds: float) -> np.ndarray | None:
         scores, exact = self.solver.solve(state, seconds=seconds)

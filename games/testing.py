@@ -104,10 +104,7 @@ def _check_notation(game: Game) -> None:
 
 
 def _board(game: Game, state: np.ndarray) -> np.ndarray:
-    """Each cell's owner (0, 1, 2) from the planes, which show the side to move first."""
-    planes = game.encode(state)[:2].reshape(2, -1)
-    to_move = game.to_move(state)
-    return np.where(planes[0] > 0, to_move, np.where(planes[1] > 0, 3 - to_move, 0))
+    return game.cell_owners(state)
 
 
 def _check_position(game: Game, state: np.ndarray, actions: list[int], compiled: bool) -> None:

@@ -17,14 +17,16 @@ from benchmark_script import load_benchmark
 from pons_sets import PONS
 
 from zeroplay.evaluate.mistakes import (
-    CERTIFY_FOLDER,
-    PONS_SETS,
-    POSITION_RANGES,
+    SHIPPED_POSITIONS,
+    range_folder,
     range_positions,
     read_positions,
     select_range,
 )
 from zeroplay.games import CONNECT4
+from zeroplay.games.connect4 import PONS_SETS, POSITION_RANGES
+
+CERTIFY_FOLDER = SHIPPED_POSITIONS / "certify"
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_pons = pytest.mark.skipif(not (PONS / "labels").is_dir(),
@@ -80,7 +82,7 @@ def test_the_pons_ranges_are_disjoint_from_what_tuning_saw():
 
 
 def test_the_certification_set_fills_all_six_categories(certify):
-    assert POSITION_RANGES["certify"].folder == CERTIFY_FOLDER
+    assert range_folder(POSITION_RANGES["certify"]) == CERTIFY_FOLDER
     assert sorted(certify.set_names) == sorted(PONS_SETS)
     assert certify.mistake_possible.all()
     sizes = np.bincount(certify.set_index, minlength=len(certify.set_names))

@@ -185,12 +185,12 @@ def test_bad_header_missing_file_and_missing_shipped_set(tmp_path, monkeypatch):
         read_positions(CONNECT4, [path])
     with pytest.raises(PositionFileError, match="no such file"):
         read_positions(CONNECT4, [tmp_path / "absent.tsv"])
-    monkeypatch.setitem(evaluation.SHIPPED_FILES, "connect4", tmp_path / "absent.tsv")
+    monkeypatch.setattr(evaluation, "SHIPPED_POSITIONS", tmp_path / "absent")
     with pytest.raises(PositionFileError) as error:
         load_positions(CONNECT4)
     assert str(error.value) == "no shipped Connect Four position set; pass --positions FILE"
-    shipped = tiny_tsv(tmp_path, TINY_ROWS, "connect4_positions.tsv")
-    monkeypatch.setitem(evaluation.SHIPPED_FILES, "connect4", shipped)
+    tiny_tsv(tmp_path, TINY_ROWS, CONNECT4.default_positions)
+    monkeypatch.setattr(evaluation, "SHIPPED_POSITIONS", tmp_path)
     assert len(load_positions(CONNECT4)) == 4
 
 
@@ -328,7 +328,7 @@ def test_an_agent_without_fallback_reports_none():
 def test_eval_reports_the_perfect_agents_fallback_on_the_command_line(tmp_path):
     positions = opening_and_end_positions(2)
     path = tmp_path / "openings_and_ends.tsv"
-    shipped = evaluation.SHIPPED_FILES["connect4"].read_text().splitlines()
+    shipped = evaluation.shipped_positions(CONNECT4).read_text().splitlines()
     path.write_text("\n".join([shipped[0], *(line for line in shipped[1:]
                                              if line.split("\t")[0] in positions.moves)]) + "\n")
     args = ("eval", "perfect", "--game", "connect4", "--positions", str(path), "--time", "1e-9",

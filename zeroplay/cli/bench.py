@@ -9,8 +9,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from zeroplay.games import CONNECT4, GAMES, Game
+from zeroplay.games import GAMES, Game, get_game
 from zeroplay.play.agents import rollout_mcts
+from zeroplay.play.perfect import is_exhaustive
 from zeroplay.search.config import SearchConfig
 from zeroplay.search.evaluators import UniformEvaluator
 from zeroplay.search.searcher import Searcher
@@ -73,19 +74,19 @@ def rollout_mcts_speed(game: Game, openings, simulations: int, repeats: int) -> 
     return len(positions) * simulations / _best_of(repeats, work)
 
 
-OPENSPIEL_NAMES = {"connect4": "connect_four", "tictactoe": "tic_tac_toe"}
-
-
 def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> float | None:
     """The same work with ``pyspiel.MCTSBot`` (C++): one random rollout a leaf, solver on.
 
-    OpenSpiel numbers Connect Four columns 0-6 and tic-tac-toe cells row-major, as we do.
+    The game names its OpenSpiel twin (``Game.openspiel_name``; None: skipped), whose
+    actions it numbers as we do (Connect Four's columns 0-6, tic-tac-toe's cells row-major).
     """
+    if game.openspiel_name is None:
+        return None
     try:
         import pyspiel
     except ImportError:
         return None
-    spiel_game = pyspiel.load_game(OPENSPIEL_NAMES[game.name])
+    spiel_game = pyspiel.load_game(game.openspiel_name)
 
     def work() -> None:
         for actions in openings:
@@ -100,9 +101,16 @@ def openspiel_speed(game: Game, openings, simulations: int, repeats: int) -> flo
     return len(openings) * simulations / _best_of(repeats, work)
 
 
+# The game self-play is measured on (the report's keys and RESULTS.md's rows name it).
+SELFPLAY_GAME = "connect4"
+SELFPLAY_KINDS = ("", "_float32", "_no_cache", "_continuous", "_gumbel")
+SELFPLAY_ROWS = tuple(f"selfplay_{SELFPLAY_GAME}{kind}" for kind in SELFPLAY_KINDS)
+DEFAULT, FLOAT32, NO_CACHE, CONTINUOUS, GUMBEL = SELFPLAY_ROWS
+
+
 def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True,
                         slots: int = 0, search: str = "puct") -> dict:
-    """Self-play with the default Connect Four configuration and the shipped network (an
+    """Self-play with the default configuration of ``SELFPLAY_GAME`` and its shipped network (an
     untrained one of the same shape where none is installed): positions a second, where the
     wall time goes, and what the evaluation cache saves (``cache`` False turns it off).
     ``slots`` > 0 plays twice the games on that many continuous slots instead of lock-step;
@@ -115,7 +123,8 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
     from zeroplay.net.checkpoint import load_checkpoint
     from zeroplay.net.network import NetworkEvaluator, PolicyValueNet
 
-    config = default_config("connect4")
+    game = get_game(SELFPLAY_GAME)
+    config = default_config(game.name)
     selfplay = config.selfplay
     if quick:
         selfplay = replace(selfplay, games_per_iteration=8, simulations=16)
@@ -125,16 +134,16 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
     if slots:
         selfplay = replace(selfplay, parallel_games=slots,
                            games_per_iteration=2 * selfplay.games_per_iteration)
-    shipped = shipped_checkpoint("connect4")
+    shipped = shipped_checkpoint(game.name)
     if shipped is not None:
-        net, _ = load_checkpoint(shipped, CONNECT4)
+        net, _ = load_checkpoint(shipped, game)
     else:
         torch.manual_seed(0)
-        net = PolicyValueNet(CONNECT4, config.network)
+        net = PolicyValueNet(game, config.network)
     evaluator = NetworkEvaluator(net, torch.device("cpu"), precision)
     warm_up = replace(selfplay, games_per_iteration=2)
-    play_games(CONNECT4, evaluator, warm_up, seed=0)
-    _, stats = play_games(CONNECT4, evaluator, selfplay, seed=1)
+    play_games(game, evaluator, warm_up, seed=0)
+    _, stats = play_games(game, evaluator, selfplay, seed=1)
     other = stats.seconds - stats.inference_seconds - stats.search_seconds
     return {
         "games": stats.games,
@@ -142,7 +151,7 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
         "mean_batch": stats.mean_batch,
         "simulations": selfplay.simulations,
         "search": selfplay.search,
-        "network": "shipped connect4.pt" if shipped else "untrained, default shape",
+        "network": f"shipped {game.name}.pt" if shipped else "untrained, default shape",
         "cache_entries": selfplay.cache_entries,
         "positions_per_second": stats.positions_per_second,
         "games_per_second": stats.games_per_second,
@@ -156,10 +165,6 @@ def selfplay_throughput(quick: bool, precision: str = "auto", cache: bool = True
         "torch_threads": torch.get_num_threads(),
         "precision": str(evaluator.dtype).removeprefix("torch."),
     }
-
-
-SELFPLAY_ROWS = ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache",
-                 "selfplay_connect4_continuous", "selfplay_connect4_gumbel")
 
 
 def bench_record(report: dict, label: str | None = None) -> dict:
@@ -204,24 +209,21 @@ def run(args: argparse.Namespace) -> int:
         report["openspiel_mcts"][game.name] = theirs
         report["ratio"][game.name] = None if theirs is None else ours / theirs
     report["rollout_simulations_per_search"] = simulations
-    report["selfplay_connect4"] = selfplay_throughput(quick)
+    report[DEFAULT] = selfplay_throughput(quick)
     # float32 in the same run, as the baseline that the automatic choice is measured against
-    report["selfplay_connect4_float32"] = selfplay_throughput(quick, "float32")
+    report[FLOAT32] = selfplay_throughput(quick, "float32")
     report["selfplay_speedup_over_float32"] = (
-        report["selfplay_connect4"]["positions_per_second"]
-        / report["selfplay_connect4_float32"]["positions_per_second"])
+        report[DEFAULT]["positions_per_second"] / report[FLOAT32]["positions_per_second"])
     # and without the evaluation cache, as the baseline of what it saves
-    report["selfplay_connect4_no_cache"] = selfplay_throughput(quick, cache=False)
+    report[NO_CACHE] = selfplay_throughput(quick, cache=False)
     report["selfplay_cache_speedup"] = (
-        report["selfplay_connect4"]["positions_per_second"]
-        / report["selfplay_connect4_no_cache"]["positions_per_second"])
+        report[DEFAULT]["positions_per_second"] / report[NO_CACHE]["positions_per_second"])
     # the same slots kept full: twice the games, a slot starting the next as one ends
-    slots = report["selfplay_connect4"]["slots"]
-    report["selfplay_connect4_continuous"] = selfplay_throughput(quick, slots=slots)
-    report["selfplay_connect4_gumbel"] = selfplay_throughput(quick, search="gumbel")
+    slots = report[DEFAULT]["slots"]
+    report[CONTINUOUS] = selfplay_throughput(quick, slots=slots)
+    report[GUMBEL] = selfplay_throughput(quick, search="gumbel")
     report["selfplay_continuous_speedup"] = (
-        report["selfplay_connect4_continuous"]["positions_per_second"]
-        / report["selfplay_connect4"]["positions_per_second"])
+        report[CONTINUOUS]["positions_per_second"] / report[DEFAULT]["positions_per_second"])
     if getattr(args, "record", None):
         from pathlib import Path
 
@@ -241,13 +243,12 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"  {name:>9}  OpenSpiel C++ MCTSBot:        {theirs:>12,.0f}   "
                   f"zeroplay is {report['ratio'][name]:.1f}x")
-            if name == "tictactoe":
+            if is_exhaustive(game):
                 print("             (not like for like: OpenSpiel's solver proves the small game "
                       "and stops its search early; zeroplay runs every simulation)")
-    sp = report["selfplay_connect4"]
-    print(f"self-play, connect4, {sp['network']}, {sp['simulations']} sims:")
-    for key in ("selfplay_connect4", "selfplay_connect4_float32", "selfplay_connect4_no_cache",
-                "selfplay_connect4_continuous", "selfplay_connect4_gumbel"):
+    sp = report[DEFAULT]
+    print(f"self-play, {SELFPLAY_GAME}, {sp['network']}, {sp['simulations']} sims:")
+    for key in SELFPLAY_ROWS:
         sp = report[key]
         how = ("lock-step" if sp["slots"] == sp["games"] else "continuous")
         print(f"  {sp['search']}, {sp['games']} games on {sp['slots']} slots ({how}), mean "
@@ -258,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"    {sp['precision']:>8}, {cache}: {sp['positions_per_second']:.1f} positions/s;"
               f" inference {sp['inference_share']:.0%}, search {sp['search_share']:.0%}, "
               f"other {sp['other_share']:.0%}; failed expansions {sp['failed_expansions']}")
-    print(f"  automatic precision ({report['selfplay_connect4']['precision']}): "
+    print(f"  automatic precision ({report[DEFAULT]['precision']}): "
           f"{report['selfplay_speedup_over_float32']:.2f}x float32; the cache: "
           f"{report['selfplay_cache_speedup']:.2f}x; continuous slots: "
           f"{report['selfplay_continuous_speedup']:.2f}x")

@@ -16,7 +16,7 @@ EVALUATION_NOTE = ("Evaluations: -1.00 lost, 0.00 even, +1.00 won, for the side 
                    "'proven' marks a result the search proved.")
 
 HELP = """Commands:
-  {moves}   play that move
+  {moves}   play that move ({move_help})
   undo        take back your last move (and the engine's reply)
   redo        play again the moves undo took back
   moves       the moves so far, in the game's notation
@@ -32,21 +32,6 @@ HELP = """Commands:
 ECHO_LIMIT = 40  # characters of a bad line repeated back
 HINT_SECONDS = 0.5  # the solver's time for a hint before the engine's search answers
 HINT_CANDIDATES = 5  # the most moves a hint lists
-
-
-def describe_score(game: Game, state: np.ndarray, score: int) -> str:
-    """A solver score for the side to move in words: win, draw or loss, and how soon."""
-    if score == 0:
-        return "a draw"
-    if game.name != "connect4":
-        return "a win" if score > 0 else "a loss"
-    # Pons' scores: the winner completes four with its (22 - |score|)th stone.
-    ply = int(state[2])
-    if score > 0:
-        moves = 22 - score - ply // 2
-        return f"a win in {moves} move{'s' if moves != 1 else ''}"
-    moves = 22 + score - (ply + 1) // 2
-    return f"a loss in {moves} of the opponent's move{'s' if moves != 1 else ''}"
 
 
 def format_value(value: float, proven: bool) -> str:
@@ -115,7 +100,7 @@ class HumanGame:
                                   line=line))
 
     def play(self, action: int) -> None:
-        self.last_cell = self.game.landing_cell(self.state, action)
+        self.last_cell = self.game.landing_cell(self.state, action)  # None: a pass
         self.agent.observe(np.array([0]), np.array([action]))
         self.state = self.game.apply(self.state, action)
         self.history.append(action)
@@ -200,7 +185,8 @@ class HumanGame:
                 self.say("bye")
                 return False
             if command in ("help", "?", "h"):
-                self.say(HELP.format(moves=f"{choices}".ljust(8)))
+                self.say(HELP.format(moves=f"{choices}".ljust(8),
+                                     move_help=self.game.move_help))
             elif command in ("undo", "redo"):
                 if (self.undo() if command == "undo" else self.redo()) and self.humans_turn():
                     self.show()
@@ -359,7 +345,7 @@ class HumanGame:
         if scores is not None:
             best = int(np.argmax(scores))  # the best score; ties: the lowest-numbered move
             self.say(f"hint: {self.game.format_move(best)} "
-                     f"({describe_score(self.game, self.state, int(scores[best]))}, proven)")
+                     f"({solver.player.describe_score(self.state, int(scores[best]))}, proven)")
         else:
             hint = f"hint: {self.game.format_move(analysis.best)}"
             if analysis.value is not None:
@@ -375,12 +361,12 @@ class HumanGame:
             row = (f"  {self.game.format_move(action):<4} {visits[action] / total:4.0%} of visits"
                    f"  value {format_value(float(values[action]), False)}")
             if scores is not None:
-                row += f"  solver: {describe_score(self.game, self.state, int(scores[action]))}"
+                row += f"  solver: {solver.player.describe_score(self.state, int(scores[action]))}"
             self.say(row)
 
     def solver(self) -> PerfectAgent | None:
         """A perfect agent with a short time limit and no fallback, for hints."""
-        if self._solver is None and self.game.name in ("tictactoe", "connect4"):
+        if self._solver is None and self.game.perfect_player is not None:
             self._solver = PerfectAgent(self.game, seed=0, seconds=HINT_SECONDS)
         return self._solver
 
@@ -390,7 +376,7 @@ class HumanGame:
             return False
         self.show()
         winner = self.game.winner(self.state)
-        line = self.game.winning_line(self.state)
+        line = self.game.winning_line(self.state) if self.game.has_winning_line else []
         if line and not self.color:
             cells = ", ".join(self.game.format_cell(cell) for cell in line)
             self.say(f"winning line: {cells}")

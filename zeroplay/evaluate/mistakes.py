@@ -12,12 +12,12 @@ Two denominators, always reported side by side:
   those where no move can be a mistake;
 * **mistake-possible** positions only (some legal move loses the outcome): stricter, higher.
 
-Position sets: tic-tac-toe's 4,520 reachable non-terminal positions, solved here by exact
-minimax; Connect Four positions from label files in the TSV format of
-``connect4-pons/labels`` (header ``moves  score  scores  best_outcome``), or the set the
-project ships in ``zeroplay/data/connect4_positions.tsv``. Named ranges
-(``POSITION_RANGES``) split the positions that recipes are tuned on from those that
-certify them.
+Position sets, as each game declares them: every reachable non-terminal position, solved
+here, for a game whose perfect player is exhaustive (tic-tac-toe's 4,520); else label files in
+the TSV format of Pons' labels (header ``moves  score  scores  best_outcome``), the game's
+shipped one (``Game.default_positions``, under ``zeroplay/data``) by default. A game's named
+ranges (``Game.position_ranges``) split the positions that recipes are tuned on from those
+that certify them.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from zeroplay.games import Game, IllegalMoveError
-from zeroplay.games.base import PLY
+from zeroplay.games.base import OCCUPIED, PLY, STAGES, PositionRange
 from zeroplay.util.errors import UserError
 from zeroplay.util.stats import wilson_interval
 
@@ -39,14 +39,9 @@ if TYPE_CHECKING:
     from zeroplay.play.agents import Agent
     from zeroplay.search.evaluators import Evaluator
 
-STAGES = ("opening", "middle", "end")
-# The last ply of the opening and of the middle game. Connect Four follows Pons' test sets
-# (L1: at most 14 moves played, L2: 15-28, L3: more); tic-tac-toe splits its 9 plies in three.
-STAGE_LAST_PLY = {"tictactoe": (2, 5), "connect4": (14, 28)}
-
-# Package data (found in a wheel install too); benchmarks/make_connect4_positions.py rebuilds it.
+# Package data (found in a wheel install too): the folder the games' shipped position sets
+# (``Game.default_positions``, ``PositionRange.folder``) are named in.
 SHIPPED_POSITIONS = Path(__file__).resolve().parents[1] / "data"
-SHIPPED_FILES = {"connect4": SHIPPED_POSITIONS / "connect4_positions.tsv"}
 LABEL_HEADER = ("moves", "score", "scores", "best_outcome")
 
 
@@ -54,22 +49,18 @@ class PositionFileError(UserError):
     """A label file that is missing or malformed (reported in one line, naming the line)."""
 
 
-def _stage_bounds(game: Game) -> tuple[int, int]:
-    length = game.max_game_length
-    return STAGE_LAST_PLY.get(game.name, (length // 3 - 1, 2 * length // 3 - 1))
-
-
-def stage_index(game: Game, ply: int | np.ndarray) -> np.ndarray:
-    """0 opening, 1 middle, 2 end: the game stage of positions ``ply`` moves in."""
-    first, second = _stage_bounds(game)
-    return (np.asarray(ply) > first).astype(np.int64) + (np.asarray(ply) > second)
+def stage_index(game: Game, stones: int | np.ndarray) -> np.ndarray:
+    """0 opening, 1 middle, 2 end: the game stage of positions with ``stones`` stones on the
+    board (``Game.stage_bounds``)."""
+    return game.stage_index(stones)
 
 
 def stage_description(game: Game) -> str:
     """The stages in words, e.g. for a table's footnote."""
-    first, second = _stage_bounds(game)
-    return (f"opening: ply 0-{first}, middle: {first + 1}-{second}, "
-            f"end: {second + 1}-{game.max_game_length - 1} (moves already played)")
+    first, second = game.stage_limits()
+    cells = game.board_shape[0] * game.board_shape[1]
+    return (f"opening: 0-{first} stones, middle: {first + 1}-{second}, "
+            f"end: {second + 1}-{cells - 1} (stones on the board)")
 
 
 @dataclass(frozen=True)
@@ -97,9 +88,16 @@ class PositionSet:
         return self.states[:, PLY]
 
     @property
+    def stones(self) -> np.ndarray:
+        """The stones on the board in each position."""
+        occupied = self.states[:, OCCUPIED].astype(np.uint64)
+        return np.array([int(x).bit_count() for x in occupied], dtype=np.int64)
+
+    @property
     def stages(self) -> np.ndarray:
-        """0 opening, 1 middle, 2 end (``STAGES``), by ply (``STAGE_LAST_PLY``)."""
-        return stage_index(self.game, self.plies)
+        """0 opening, 1 middle, 2 end (``STAGES``), by the stones on the board
+        (``Game.stage_bounds``)."""
+        return stage_index(self.game, self.stones)
 
     @property
     def mistake_possible(self) -> np.ndarray:
@@ -144,86 +142,56 @@ class PositionSet:
                        set_names=tuple(self.set_names[i] for i in kept))
 
 
-@dataclass(frozen=True)
-class PositionRange:
-    """Named positions: per label file (by name), the mistake-possible positions after its
-    first ``skip``, ``count`` of them (``sets[name] = (skip, count)``, None: all). The label
-    files are Pons' (given with ``--positions``) unless ``folder`` names shipped ones."""
-
-    description: str
-    sets: dict[str, tuple[int, int | None]]
-    folder: Path | None = None
-
-
-PONS_SETS = ("Test_L3_R1", "Test_L2_R1", "Test_L2_R2", "Test_L1_R1", "Test_L1_R2", "Test_L1_R3")
-# Package data: fresh positions in Pons' six categories, labelled by the project's solver
-# (benchmarks/make_certification_positions.py).
-CERTIFY_FOLDER = SHIPPED_POSITIONS / "certify"
-# The one place these ranges are defined (``zeroplay eval --range``,
-# ``benchmarks/connect4_strength.py --range``). What has been seen, in mistake-possible
-# positions of Pons' sets: the first 200 of all six (the README's agent figures, by which
-# recipes were chosen; the raw figures' first 200 rows lie within them); every later one of
-# Begin-Medium, Begin-Hard and Middle-Medium (the search tuning of commit 62ad523, --skip 200
-# --positions 400: 302, 315 and 381, all there are); all of Middle-Easy (whole-set figures in
-# the README). So only End-Easy and Begin-Easy have Pons positions that nothing has seen, and
-# the certification set is made of fresh ones.
-POSITION_RANGES = {
-    "tune": PositionRange("the first 200 mistake-possible positions of each of Pons' six sets "
-                          "(recipes were chosen by them)",
-                          {name: (0, 200) for name in PONS_SETS}),
-    "certify": PositionRange("the shipped certification set: 200 fresh mistake-possible "
-                             "positions in each of Pons' six categories, in none of his sets, "
-                             "labelled by the project's solver; no tuning has seen them",
-                             {name: (0, None) for name in PONS_SETS}, CERTIFY_FOLDER),
-    "unseen-pons": PositionRange("mistake-possible positions 201-400 of End-Easy (Test_L3_R1) "
-                                 "and Begin-Easy (Test_L1_R1), the only Pons positions no "
-                                 "tuning has seen",
-                                 {"Test_L3_R1": (200, 200), "Test_L1_R1": (200, 200)}),
-}
-
-
 class PositionRangeError(UserError):
     """A ``--range`` that names no range, or that the given label files do not hold."""
 
 
-def position_range(name: str) -> PositionRange:
-    """The named range; ``PositionRangeError`` listing the names when there is none."""
-    found = POSITION_RANGES.get(name)
+def position_range(game: Game, name: str) -> PositionRange:
+    """The game's named range; ``PositionRangeError`` listing the names when there is none."""
+    found = game.position_ranges.get(name)
     if found is None:
+        if not game.position_ranges:
+            raise PositionRangeError(f"--range {name}: {game.title} has no named ranges")
         raise PositionRangeError(f"--range {name}: expected one of "
-                                 f"{', '.join(POSITION_RANGES)}")
+                                 f"{', '.join(game.position_ranges)}")
     return found
+
+
+def range_folder(found: PositionRange) -> Path | None:
+    """The folder of a range's shipped label files, None for the user's."""
+    return None if found.folder is None else SHIPPED_POSITIONS / found.folder
 
 
 def range_positions(game: Game, name: str,
                     paths: Sequence[Path | str] | None = None) -> PositionSet:
     """The positions of the named range: from its shipped folder (then ``paths`` must be
     empty), or from the label files ``paths`` (Pons' labels folder)."""
-    found = position_range(name)
-    if found.folder is not None:
+    found = position_range(game, name)
+    folder = range_folder(found)
+    if folder is not None:
         if paths:
             raise PositionRangeError(f"--range {name} reads the shipped set in "
-                                     f"{found.folder}: drop --positions")
-        if game.name != "connect4":
-            raise PositionRangeError(f"--range {name} is a Connect Four set, not {game.name}'s")
-        positions = read_positions(game, [found.folder])
+                                     f"{folder}: drop --positions")
+        positions = read_positions(game, [folder])
         return replace(select_range(positions, name),
                        description=f"range {name}: {found.description}")
     if not paths:
-        raise PositionRangeError(f"--range {name} is made of Pons' positions: give his labels "
-                                 "folder with --positions DIR")
+        raise PositionRangeError(f"--range {name} is made of label files that are not "
+                                 f"shipped ({', '.join(found.sets)}.tsv): give their folder "
+                                 "with --positions DIR")
     return select_range(read_positions(game, paths), name)
 
 
 def select_range(positions: PositionSet, name: str) -> PositionSet:
-    """The positions of the named range (``POSITION_RANGES``) among ``positions``, whose
+    """The positions of the named range (``Game.position_ranges``) among ``positions``, whose
     label files are matched to the range's sets by name; ``PositionRangeError`` when the
     name is unknown or none of the range's sets is among them."""
-    found = position_range(name)
+    found = position_range(positions.game, name)
     if not set(found.sets) & set(positions.set_names):
         raise PositionRangeError(f"--range {name}: none of its label files "
                                  f"({', '.join(found.sets)}.tsv) is among the positions "
-                                 f"({positions.description}); pass Pons' labels folder")
+                                 f"({positions.description}); pass the folder that holds "
+                                 "them")
     picked = positions.windows(dict(found.sets), mistake_possible_only=True)
     return replace(picked, description=f"{positions.description}, range {name}: "
                                        f"{found.description}")
@@ -242,8 +210,9 @@ def _from_rows(game: Game, rows: list[tuple[str, np.ndarray, np.ndarray, np.ndar
 
 
 def solved_positions(game: Game) -> PositionSet:
-    """Every reachable non-terminal position, labelled by exact minimax (small games:
-    tic-tac-toe's 4,520, about 0.4 s the first time in a process, then cached)."""
+    """Every reachable non-terminal position, labelled by exact minimax (games whose perfect
+    player is exhaustive: tic-tac-toe's 4,520, about 0.4 s the first time in a process, then
+    cached)."""
     from zeroplay.play.perfect import solve_all
 
     rows = []
@@ -261,7 +230,8 @@ def read_label_file(game: Game, path: Path | str) -> list[tuple[str, np.ndarray,
     Format (Pons' labels): a header ``moves\\tscore\\tscores\\tbest_outcome``, then per row the
     move sequence, the position's score, the score after each move (``num_actions``
     comma-separated values, ``x`` where the move is illegal) and the outcome-keeping moves
-    (digits). Raises ``PositionFileError`` naming the file and line of the first bad row."""
+    (their names, as ``Game.split_moves`` reads a sequence). Raises ``PositionFileError``
+    naming the file and line of the first bad row."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -312,13 +282,17 @@ def _parse_row(game: Game, line: str) -> tuple[str, np.ndarray, np.ndarray, np.n
     except ValueError:
         raise ValueError(f"scores {scores!r}: expected whole numbers or 'x'") from None
     keeps = np.zeros(game.num_actions, dtype=np.bool_)
-    for char in best:
+    try:
+        named = game.split_moves(best)
+    except IllegalMoveError as error:
+        named = [error.move or best]
+    for name in named:
         try:
-            action = game.parse_move(char)
+            action = game.parse_move(name)
         except IllegalMoveError:
             action = -1
         if action < 0 or not legal[action]:
-            raise ValueError(f"best_outcome {best!r}: {char!r} is not a legal move")
+            raise ValueError(f"best_outcome {best!r}: {name!r} is not a legal move")
         keeps[action] = True
     expected = legal.copy()
     expected[legal] = np.sign(numbers) == np.sign(numbers.max())
@@ -354,21 +328,24 @@ def read_positions(game: Game, paths: Sequence[Path | str]) -> PositionSet:
                       f"{len(names)} label file{'s' if len(names) != 1 else ''}")
 
 
+def shipped_positions(game: Game) -> Path | None:
+    """The game's default label file (``Game.default_positions``), None when it has none."""
+    return None if game.default_positions is None else SHIPPED_POSITIONS / game.default_positions
+
+
 def load_positions(game: Game, paths: Sequence[Path | str] | None = None) -> PositionSet:
-    """The label files ``paths`` when given, else the game's default set: tic-tac-toe's
-    solved positions, or the Connect Four set shipped in ``zeroplay/data``."""
+    """The label files ``paths`` when given, else the game's default set: every position
+    solved where its perfect player is exhaustive, else its shipped label file."""
+    from zeroplay.play.perfect import is_exhaustive
+
     if paths:
         return read_positions(game, paths)
-    if game.name == "tictactoe":
+    if is_exhaustive(game):
         return solved_positions(game)
-    shipped = SHIPPED_FILES.get(game.name)
+    shipped = shipped_positions(game)
     if shipped is None or not shipped.is_file():
-        raise PositionFileError(f"no shipped {_title(game)} position set; pass --positions FILE")
+        raise PositionFileError(f"no shipped {game.title} position set; pass --positions FILE")
     return replace(read_positions(game, [shipped]), description=f"shipped set {shipped.name}")
-
-
-def _title(game: Game) -> str:
-    return {"connect4": "Connect Four", "tictactoe": "tic-tac-toe"}.get(game.name, game.name)
 
 
 # ---- counting -------------------------------------------------------------------------------

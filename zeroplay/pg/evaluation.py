@@ -15,8 +15,7 @@ from zeroplay.pg.config import EvaluationConfig
 from zeroplay.pg.rollouts import encode_all, policy_and_value
 from zeroplay.play.agents import Agent, Analysis, PerfectAgent, RandomAgent
 from zeroplay.play.arena import play_match
-
-PERFECT_GAMES = ("tictactoe",)  # games whose perfect agent answers at once
+from zeroplay.play.perfect import is_exhaustive
 
 
 class RawPolicyAgent(Agent):
@@ -61,7 +60,7 @@ class PolicyEvaluation:
         if self._positions is None:
             from zeroplay.evaluate.mistakes import PositionFileError, load_positions
 
-            try:  # tic-tac-toe's 4,520 solved positions; Connect Four's shipped 300
+            try:  # the game's default set: every position solved, or its shipped file
                 self._positions = load_positions(self.game)
             except PositionFileError:
                 self._positions = False  # none for this game
@@ -71,14 +70,14 @@ class PolicyEvaluation:
     def measure(self, net: PolicyValueNet) -> dict:
         """``vs_random`` and ``vs_perfect`` (W-D-L of the raw policy, colours alternating)
         and ``optimal_rate`` (share of the labelled positions where the raw policy keeps
-        the best outcome: tic-tac-toe's 4,520 solved positions, Connect Four's shipped
-        300)."""
+        the best outcome: the game's default set, ``load_positions``). Against perfect play
+        only where the perfect player answers at once (``is_exhaustive``)."""
         c = self.config
         result: dict = {}
         if c.random_games:
             result["vs_random"] = _match(self.game, net, RandomAgent(self.game, self.seed),
                                          c.random_games, self.seed)
-        if c.perfect_games and self.game.name in PERFECT_GAMES:
+        if c.perfect_games and is_exhaustive(self.game):
             result["vs_perfect"] = _match(self.game, net, PerfectAgent(self.game, self.seed),
                                           c.perfect_games, self.seed)
         positions = self.positions()

@@ -1,7 +1,7 @@
 """Agents: whatever picks moves. Every command spells them the same way (``--agent``).
 
-Spellings: ``random``; ``mcts:N`` (rollout MCTS, N simulations a move); ``perfect``
-(tic-tac-toe's exact minimax, Connect Four's solver); a checkpoint path. ``make_agent``
+Spellings: ``random``; ``mcts:N`` (rollout MCTS, N simulations a move); ``perfect`` (the
+game's perfect player, ``Game.perfect_player``); a checkpoint path. ``make_agent``
 parses them.
 
 Agents are batch-first: ``act`` chooses moves for several concurrent games (arena, self-play)
@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from zeroplay.games import Game
+from zeroplay.games.base import PerfectPlayer
 from zeroplay.util.choices import AGENT_HELP, SEARCH_MODES
 from zeroplay.util.errors import UserError
 
@@ -82,41 +83,33 @@ class RandomAgent(Agent):
 
 
 class PerfectAgent(Agent):
-    """Perfect play, random among the best moves: exact minimax for tic-tac-toe; for
-    Connect Four the solver (``zeroplay.games.connect4_solver``) where it proves every move within
-    ``seconds``, else the ``fallback`` agent's choice (the analysis says ``exact=False``)."""
+    """Perfect play, random among the best moves, by the game's perfect player
+    (``Game.perfect_player``) where it proves every move within ``seconds``, else the
+    ``fallback`` agent's choice (the analysis says ``exact=False``)."""
 
     name = "perfect"
 
     def __init__(self, game: Game, seed: int | None = None, seconds: float = 1.0,
-                 fallback: Agent | None = None):
+                 fallback: Agent | None = None, player: PerfectPlayer | None = None):
         super().__init__(game)
         self.rng = np.random.default_rng(seed)
         self.seconds = seconds
         self.fallback = fallback
-        if game.name == "connect4":
-            from zeroplay.games.connect4_solver import Connect4Solver
-
-            self.connect4 = Connect4Solver()
-        else:
-            from zeroplay.play.perfect import Solver
-
-            self.minimax = Solver(game)
+        if player is None:
+            if game.perfect_player is None:
+                raise AgentSpecError(f"'perfect' has no solver for {game.name}")
+            player = game.perfect_player()
+        self.player = player
 
     def move_scores(self, state: np.ndarray) -> np.ndarray | None:
-        """Each legal move's score for the side to move (Connect Four: Pons' scores, larger
-        is a sooner win; tic-tac-toe: 1, 0, -1), ``ILLEGAL_SCORE`` elsewhere; None when the
-        solver did not finish within the time limit."""
-        if self.game.name == "connect4":
-            scores, exact = self.connect4.solve(state, seconds=self.seconds)
-            if not exact:
-                return None
-            scores = scores.astype(np.int64)
-            scores[~self.game.legal_mask(state)] = ILLEGAL_SCORE
-            return scores
-        scores = np.full(self.game.num_actions, ILLEGAL_SCORE, dtype=np.int64)
-        for action, value in self.minimax.action_values(state).items():
-            scores[action] = value
+        """Each legal move's score for the side to move (the perfect player's: its sign is
+        the outcome, larger is better), ``ILLEGAL_SCORE`` elsewhere; None when the solver
+        did not finish within the time limit."""
+        scores = self.player.move_scores(state, self.seconds)
+        if scores is None:
+            return None
+        scores = np.array(scores, dtype=np.int64)
+        scores[~self.game.legal_mask(state)] = ILLEGAL_SCORE
         return scores
 
     def act_proven(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -277,7 +270,7 @@ def network_agent(path: str, game: Game, seed: int | None = None,
     evaluator = NetworkEvaluator(net)
     name = Path(path).name
     if is_shipped_name(name) and not Path(path).is_file():
-        name = name.removesuffix(".pt") + ".pt"  # "tictactoe": the shipped tictactoe.pt
+        name = name.removesuffix(".pt") + ".pt"  # a game's name: its shipped network
     if simulations == 0:
         return PolicyAgent(game, evaluator, f"{name} (raw policy)")
     sims = simulations or game.agent_defaults.simulations
@@ -341,13 +334,15 @@ def make_agent(
     if spec == "random":
         return RandomAgent(game, seed)
     if spec == "perfect":
-        if game.name not in ("tictactoe", "connect4"):
+        if game.perfect_player is None:
             raise AgentSpecError(f"'perfect' has no solver for {game.name}")
+        player = game.perfect_player()
         fallback = None
-        if game.name == "connect4":  # the solver may not finish in time: the network plays
+        if not player.exhaustive:  # the solver may not finish in time: the network plays
             fallback = make_agent(None, game, seed, simulations, rollout_weight,
                                   search=search, device=device)
-        return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback)
+        return PerfectAgent(game, seed, seconds=time_limit or 1.0, fallback=fallback,
+                            player=player)
     if spec.startswith("mcts"):
         count = spec[4:].lstrip(":")
         if not count and simulations == 0:

@@ -1,43 +1,19 @@
-"""Exact minimax for small games (tic-tac-toe): the ``perfect`` agent and test oracle."""
+"""Every position of a small game solved: eval's default position set where the game's
+perfect player is exhaustive, and a test oracle. (``Solver``, exact minimax, lives with the
+games: ``zeroplay.games.minimax``.)"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache, lru_cache
+from functools import cache
 
 import numpy as np
 
 from zeroplay.games import Game
 from zeroplay.games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
+from zeroplay.games.minimax import Solver
 
-
-class Solver:
-    """Game-theoretic values (1 win, 0 draw, -1 loss for the side to move), memoised."""
-
-    def __init__(self, game: Game):
-        self.game = game
-        self._value = lru_cache(maxsize=None)(self._solve)
-
-    def _solve(self, stones: int, occupied: int, ply: int, status: int) -> int:
-        state = np.array([stones, occupied, ply, status], dtype=np.int64)
-        if self.game.is_terminal(state):
-            return int(self.game.terminal_value(state))
-        return max(-self.value(self.game.apply(state, a)) for a in self.game.legal_actions(state))
-
-    def value(self, state: np.ndarray) -> int:
-        return self._value(int(state[STONES]), int(state[OCCUPIED]), int(state[2]), int(state[3]))
-
-    def action_values(self, state: np.ndarray) -> dict[int, int]:
-        """Value for the side to move of each legal move."""
-        return {a: -self.value(self.game.apply(state, a)) for a in self.game.legal_actions(state)}
-
-    def optimal_actions(self, state: np.ndarray) -> list[int]:
-        values = self.action_values(state)
-        best = max(values.values())
-        return [a for a, v in values.items() if v == best]
-
-
-SMALL_GAMES = ("tictactoe",)  # solve_all enumerates these exhaustively
+__all__ = ["SolvedPosition", "Solver", "is_exhaustive", "solve_all"]
 
 
 @dataclass(frozen=True)
@@ -50,12 +26,18 @@ class SolvedPosition:
     action_values: np.ndarray  # int8 per action: 1 win, 0 draw, -1 loss; -2 where illegal
 
 
+def is_exhaustive(game: Game) -> bool:
+    """Whether the game's perfect player answers every position at once, so that
+    ``solve_all`` can enumerate the game."""
+    return game.perfect_player is not None and game.perfect_player().exhaustive
+
+
 def solve_all(game: Game) -> tuple[SolvedPosition, ...]:
     """Every reachable non-terminal position of a small game, solved by exact minimax, in
     order of ply (then by board). Computed once per game and process (tic-tac-toe: 4,520
     positions, about 0.4 s); later calls return the same tuple. ``ValueError`` for a game
-    too large to enumerate (Connect Four)."""
-    if game.name not in SMALL_GAMES:
+    too large to enumerate (one whose perfect player is not exhaustive, or that has none)."""
+    if not is_exhaustive(game):
         raise ValueError(f"{game.name} is too large to solve exhaustively")
     return _solve_all(game.name)
 
@@ -65,11 +47,11 @@ def _solve_all(name: str) -> tuple[SolvedPosition, ...]:
     from zeroplay.games import dispatch, get_game
 
     game = get_game(name)
-    values: dict[tuple[int, int], int] = {}
+    values: dict[tuple[int, ...], int] = {}
     solved: list[SolvedPosition] = []
 
-    def solve(state: np.ndarray, moves: str) -> int:
-        key = (int(state[STONES]), int(state[OCCUPIED]))
+    def solve(state: np.ndarray, moves: list[int]) -> int:
+        key = tuple(int(v) for v in state)  # the whole state: a pass changes only the ply
         value = values.get(key)
         if value is not None:
             return value
@@ -82,12 +64,13 @@ def _solve_all(name: str) -> tuple[SolvedPosition, ...]:
             for action in np.flatnonzero(legal):
                 child = state.copy()
                 dispatch.apply_action(game.game_id, child, action)
-                action_values[action] = -solve(child, moves + game.format_move(int(action)))
+                action_values[action] = -solve(child, [*moves, int(action)])
             value = int(action_values.max())
-            solved.append(SolvedPosition(moves, state, legal, action_values))
+            solved.append(SolvedPosition(game.format_sequence(moves), state, legal,
+                                         action_values))
         values[key] = value
         return value
 
-    solve(game.initial_state(), "")
+    solve(game.initial_state(), [])
     solved.sort(key=lambda p: (int(p.state[PLY]), int(p.state[OCCUPIED]), int(p.state[STONES])))
     return tuple(solved)

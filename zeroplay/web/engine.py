@@ -70,15 +70,21 @@ def describe_game(game: Game) -> dict:
     as many moves as columns, each landing in its own column) or a cell."""
     rows, cols = game.board_shape
     start = game.initial_state()
-    landing = [game.landing_cell(start, action) for action in range(game.num_actions)]
-    drops = (game.num_actions == cols
+    landing = [game.landing_cell(start, action) for action in range(game.num_actions)
+               if action != game.pass_action]
+    drops = (len(landing) == cols and None not in landing
              and sorted(cell % cols for cell in landing) == list(range(cols)))
     return {
         "name": game.name,
+        "title": game.title,
         "rows": rows,
         "cols": cols,
         "num_actions": game.num_actions,
-        "moves": [game.format_move(action) for action in range(game.num_actions)],
+        "moves": game.move_names(),
+        "pass": None if game.pass_action is None else game.format_move(game.pass_action),
+        "separator": game.move_separator(),
+        "move_help": game.move_help,
+        "example_moves": game.example_moves,
         "input": "column" if drops else "cell",
         "max_moves": game.max_game_length,
         "solver": solvers.has_solver(game),
@@ -89,10 +95,11 @@ def play_moves(game: Game, moves: str) -> tuple[np.ndarray, list[int]]:
     """The state after ``moves`` (the game's notation, e.g. ``4453``); ``RequestError``
     naming the first bad move."""
     moves = (moves or "").strip()
-    if len(moves) > game.max_game_length:
-        raise RequestError(f"{len(moves)} moves: a {game.name} game has at most "
-                           f"{game.max_game_length}")
     try:
+        count = len(game.split_moves(moves))
+        if count > game.max_game_length:
+            raise RequestError(f"{count} moves: a {game.name} game has at most "
+                               f"{game.max_game_length}")
         return game.play_sequence(moves)
     except IllegalMoveError as error:
         raise RequestError(str(error)) from None
@@ -102,19 +109,17 @@ def position(game: Game, moves: str) -> dict:
     """A position as the page shows it: who holds each cell (0 empty, 1, 2), whose move it
     is, the legal moves with the cell each fills, and the result once the game is over."""
     state, actions = play_moves(game, moves)
-    rows, cols = game.board_shape
-    board = [0] * (rows * cols)
-    replay = game.initial_state()
-    last = None
-    for action in actions:
-        last = game.landing_cell(replay, action)
-        board[last] = game.to_move(replay)
-        replay = game.apply(replay, action)
+    board = [int(owner) for owner in game.cell_owners(state)]
+    last = None  # the last move's cell; None before any move, or after a pass
+    if actions:
+        before = game.play_sequence(game.format_sequence(actions[:-1]))[0]
+        last = game.landing_cell(before, actions[-1])
     terminal = game.is_terminal(state)
     winner = game.winner(state)
     return {
         "game": game.name,
         "moves": game.format_sequence(actions),
+        "move_list": [game.format_move(a) for a in actions],
         "board": board,
         "to_move": game.to_move(state),
         "legal": [] if terminal else [
@@ -123,7 +128,7 @@ def position(game: Game, moves: str) -> dict:
         "last": last,
         "terminal": terminal,
         "winner": winner,
-        "line": game.winning_line(state) if terminal else [],
+        "line": game.winning_line(state) if terminal and game.has_winning_line else [],
         "result": None if winner is None else (
             "draw" if winner == 0 else f"player {winner} wins"),
     }
@@ -387,11 +392,9 @@ class Solvers:
     def _agent(self, game: Game) -> PerfectAgent | None:
         with self._guard:
             if game.name not in self._agents:
-                try:  # make_agent knows which games have a solver
-                    agent = make_agent("perfect", game)
-                except AgentSpecError:
-                    agent = None
-                self._agents[game.name] = agent if isinstance(agent, PerfectAgent) else None
+                # No fallback: scores come from the solver or not at all.
+                self._agents[game.name] = (PerfectAgent(game) if game.perfect_player
+                                           else None)
                 self._locks[game.name] = threading.Lock()
             return self._agents[game.name]
 
