@@ -202,7 +202,8 @@ def _run_section() -> list[str]:
            "A new run takes its game's defaults; `--config FILE` (a TOML file of these keys, "
            "any subset) overrides them. Every numeric key is checked against its range before "
            "anything is written (one line naming the key, the value and what is allowed). "
-           "Source: `zeroplay/learn/config.py`, the games' `run_defaults` (`games/*.py`).", ""]
+           "Source: `zeroplay/learn/config.py`, the games' recipes (`games/*.toml`, read into "
+           "`Game.run_defaults`).", ""]
     head = "| key | " + " | ".join(f"default: {t}" for t in titles) + " | allowed | meaning |"
     rule = "|---|" + "---|" * len(titles) + "---|---|"
 
