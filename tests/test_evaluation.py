@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -131,6 +132,18 @@ TINY_ROWS = [
     "44\t-5\t-5,-6,-9,-7,-9,-6,-5\t1234567",  # lost whatever happens: nothing is a mistake
     "12121\t3\t-2,-1,0,3,1,2,-4\t456",
 ]
+
+
+def test_stages_count_stones_on_the_board_not_plies():
+    # Three stones after twenty plies (as passes would leave them): still the opening.
+    positions = load_positions(CONNECT4)
+    state = positions.states[:1].copy()
+    state[0, 1], state[0, 2] = 0b111, 20  # OCCUPIED: three stones in column 1; PLY
+    few_stones = positions.take(np.array([0]))
+    few_stones = dataclasses.replace(few_stones, states=state)
+    assert few_stones.stages.tolist() == [0]
+    assert CONNECT4.stage(state[0]) == "opening"
+    assert CONNECT4.stage(CONNECT4.play_sequence("4" * 6 + "3" * 6 + "5" * 3)[0]) == "middle"
 
 
 def test_tsv_reader_and_the_mistake_criterion(tmp_path):

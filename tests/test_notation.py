@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -204,3 +206,23 @@ def test_parse_move_errors(name, text):
 def test_parse_move_rejects_non_ascii_digits(text):
     with pytest.raises(IllegalMoveError):
         CONNECT4.parse_move(text)
+
+
+# ---- longer notation ----------------------------------------------------------------------
+def test_sequences_of_a_game_with_more_than_nine_actions():
+    # Twelve actions named 1..12: "1" is a prefix of "10", so moves are joined by spaces,
+    # and a run of digits splits greedily by the longest name.
+    wide = dataclasses.replace(TICTACTOE, num_actions=12)
+    assert wide.move_names()[9:] == ["10", "11", "12"]
+    assert wide.format_sequence([9, 0, 11]) == "10 1 12"
+    assert wide.split_moves("10 1 12") == ["10", "1", "12"]
+    assert wide.split_moves("101,12") == ["10", "1", "12"]
+    assert wide.play_sequence("10 1")[1] == [9, 0]
+    assert TICTACTOE.format_sequence([4, 0]) == "51"  # no name is a prefix of another
+
+
+def test_split_moves_names_the_first_move_that_is_no_name():
+    with pytest.raises(IllegalMoveError) as info:
+        CONNECT4.split_moves("44 8")
+    assert (info.value.index, info.value.move) == (2, "8")
+    assert "a column number 1-7" in str(info.value)
