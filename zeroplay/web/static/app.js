@@ -91,6 +91,7 @@ function wire() {
   $("new").onclick = () => { state.moves = ""; state.redo = []; refresh(); };
   $("undo").onclick = undo;
   $("redo").onclick = redo;
+  $("pass").onclick = () => playMove(state.games[state.game].pass); // a move on no cell
   $("evaluate-game").onclick = evaluateGame;
   $("tab-play").onclick = () => showPlay();
   $("tab-runs").onclick = () => showRuns().catch((error) => say(error.message));
@@ -98,22 +99,43 @@ function wire() {
 
 function humanMoves(player) { return state.side === "both" || state.side === String(player); }
 
-function playerAfter(moves) { return moves.length % 2 === 0 ? 1 : 2; }
+// A move sequence as the game's notation spells it: its moves, by the longest move name at
+// each point (spaces and commas between them skipped), as Game.split_moves reads it.
+function splitMoves(moves) {
+  const names = [...state.games[state.game].moves].sort((a, b) => b.length - a.length);
+  const found = [];
+  let at = 0;
+  while (at < moves.length) {
+    if (" ,".includes(moves[at])) { at++; continue; }
+    const name = names.find((n) => moves.startsWith(n, at));
+    if (!name) break; // the server names the bad move
+    found.push(name);
+    at += name.length;
+  }
+  return found;
+}
+
+function joinMoves(list) { return list.join(state.games[state.game].separator); }
+
+function playerAfter(moves) { return splitMoves(moves).length % 2 === 0 ? 1 : 2; }
 
 // Against the engine, undo and redo go by whole turns: back (or on) to your move.
 function undo() {
   if (!state.moves) return;
+  const moves = splitMoves(state.moves);
   do {
-    state.redo.push(state.moves.slice(-1));
-    state.moves = state.moves.slice(0, -1);
-  } while (state.moves && !humanMoves(playerAfter(state.moves)));
+    state.redo.push(moves.pop());
+    state.moves = joinMoves(moves);
+  } while (moves.length && !humanMoves(playerAfter(state.moves)));
   refresh({ keepRedo: true });
 }
 
 function redo() {
   if (!state.redo.length) return;
+  const moves = splitMoves(state.moves);
   do {
-    state.moves += state.redo.pop();
+    moves.push(state.redo.pop());
+    state.moves = joinMoves(moves);
   } while (state.redo.length && !humanMoves(playerAfter(state.moves)));
   refresh({ keepRedo: true });
 }
@@ -150,6 +172,8 @@ async function refresh(options = {}) {
   if (mine !== generation) return;
   state.position = position;
   state.moves = position.moves;
+  const passing = state.games[state.game].pass;
+  $("pass").hidden = !passing || !position.legal.some((m) => m.move === passing);
   updateUrl();
   drawBoard(position, null, null);
   drawMoveList();
@@ -188,7 +212,7 @@ function clickCell(cell) {
   if (!humanMoves(position.to_move)) { say("the engine is thinking"); return; }
   const game = state.games[state.game];
   const hit = game.input === "column"
-    ? position.legal.find((m) => m.cell % game.cols === cell % game.cols)
+    ? position.legal.find((m) => m.cell !== null && m.cell % game.cols === cell % game.cols)
     : position.legal.find((m) => m.cell === cell);
   if (!hit) { say(game.input === "column" ? "that column is full" : "that cell is taken"); return; }
   playMove(hit.move);
@@ -201,7 +225,7 @@ function showResult(position) {
     text = position.winner === 0 ? "Draw" : `${names[position.winner]} wins`;
   }
   $("result").textContent = text;
-  $("to-move").textContent = position.terminal ? `${position.moves.length} moves`
+  $("to-move").textContent = position.terminal ? `${position.move_list.length} moves`
     : `${names[position.to_move]} to move` + (humanMoves(position.to_move) ? " (you)" : " (engine)");
 }
 
@@ -398,17 +422,18 @@ function drawMoveList() {
   const list = $("movelist");
   list.innerHTML = "";
   const plies = (state.review && state.review.moves === state.moves) ? state.review.plies : [];
-  [...state.moves].forEach((move, i) => {
+  const moves = splitMoves(state.moves);
+  moves.forEach((move, i) => {
     const item = document.createElement("li");
     const mistake = plies[i] && plies[i].mistake;
     item.dataset.ply = i + 1;
     item.textContent = `${i + 1}. ${move}${mistake ? "?" : ""}`;
     item.title = mistake ? "a mistake: this move gave away a result (the solver)" : "";
     if (mistake) item.className = "mistake";
-    if (i === state.moves.length - 1) item.classList.add("current");
+    if (i === moves.length - 1) item.classList.add("current");
     item.onclick = () => { // go back to this move; the rest can be redone
-      state.redo = [...state.moves.slice(i + 1)].reverse();
-      state.moves = state.moves.slice(0, i + 1);
+      state.redo = moves.slice(i + 1).reverse();
+      state.moves = joinMoves(moves.slice(0, i + 1));
       refresh({ keepRedo: true });
     };
     list.appendChild(item);
@@ -420,9 +445,10 @@ let evalChart = null;
 function drawEvalGraph() {
   const plies = [], values = [], mistakes = [];
   const review = (state.review && state.review.plies) || [];
-  for (let ply = 0; ply <= state.moves.length; ply++) {
+  const moves = splitMoves(state.moves);
+  for (let ply = 0; ply <= moves.length; ply++) {
     plies.push(ply);
-    const value = state.evals[state.moves.slice(0, ply)]; // keyed by line: undo-safe
+    const value = state.evals[joinMoves(moves.slice(0, ply))]; // keyed by line: undo-safe
     values.push(value === undefined ? null : value);
     mistakes.push(review[ply - 1] && review[ply - 1].mistake ? (value ?? 0) : null);
   }
@@ -445,12 +471,12 @@ function drawEvalGraph() {
 // Every earlier position of the line, analysed one after another at the chosen strength,
 // for the graph (a position loaded from a URL has only its own evaluation).
 async function evaluateGame() {
-  const mine = generation, moves = state.moves;
+  const mine = generation, moves = splitMoves(state.moves);
   const button = $("evaluate-game");
   button.disabled = true;
   try {
     for (let ply = 0; ply <= moves.length; ply++) {
-      const line = moves.slice(0, ply);
+      const line = joinMoves(moves.slice(0, ply));
       if (state.evals[line] !== undefined) continue;
       const record = await api("/api/analyse", {
         method: "POST", headers: { "content-type": "application/json" },
