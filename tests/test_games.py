@@ -9,12 +9,22 @@ import sys
 import numpy as np
 import pytest
 
-from zeroplay.games import CONNECT4, GAMES, TICTACTOE, Symmetry, dispatch, get_game, tictactoe
+from zeroplay.games import (
+    CONNECT4,
+    GAMES,
+    TICTACTOE,
+    Rules,
+    Symmetry,
+    dispatch,
+    get_game,
+    tictactoe,
+)
 from zeroplay.games.base import (
     DRAW,
     LAST_MOVER_WON,
     OCCUPIED,
     ONGOING,
+    PLY,
     STATUS,
     STONES,
     TO_MOVE_WON,
@@ -175,3 +185,86 @@ def test_the_kit_holds_a_game_that_starts_with_stones_and_catches_swapped_colour
 def test_a_game_must_declare_a_reference():
     with pytest.raises(AssertionError, match="declare a reference"):
         check_game(dataclasses.replace(TICTACTOE, reference=None), games=5, compiled=False)
+
+
+# ---- a game unlike the built-in two: a pass, and a move name of two characters ------------
+PASS = 9  # "10": the first player may pass its first move (then O opens)
+
+
+def _legal_mask_with_pass(state, out):
+    count = tictactoe.legal_mask(state, out[:9])
+    out[PASS] = state[PLY] == 0
+    return count + int(out[PASS])
+
+
+def _is_legal_with_pass(state, action):
+    return state[PLY] == 0 if action == PASS else tictactoe.is_legal(state, action)
+
+
+def _apply_with_pass(state, action):
+    if action == PASS:  # nothing placed: the other side moves
+        state[STONES] = state[STONES] ^ state[OCCUPIED]
+        state[PLY] += 1
+    else:
+        tictactoe.apply_action(state, action)
+
+
+class _OpeningPass(TicTacToe):
+    def landing_cell(self, state, action):
+        return None if action == PASS else action
+
+
+class _OpeningPassRules(PlainRules):
+    def legal(self, position):
+        return super().legal(position) + ([PASS] if not position.moves else [])
+
+    def play(self, position, action):
+        if action != PASS:
+            return super().play(position, action)
+        passed = position.copy()
+        passed.player = 3 - passed.player
+        passed.moves.append(PASS)
+        return passed
+
+
+def _opening_pass(apply_action=_apply_with_pass):
+    fields = {f.name: getattr(TICTACTOE, f.name) for f in dataclasses.fields(TICTACTOE)}
+    fields.update(
+        num_actions=10, max_game_length=10, pass_action=PASS, example_moves="10 1",
+        rules=Rules(_legal_mask_with_pass, _is_legal_with_pass, apply_action,
+                    tictactoe.encode),
+        symmetries=tuple(Symmetry(s.name, s.cell_source, np.append(s.action_source, PASS))
+                         for s in TICTACTOE.symmetries),
+        reference=lambda: Reference(rules=_OpeningPassRules("tictactoe")))
+    return _OpeningPass(**fields)
+
+
+def _pass_that_places(state, action):
+    _apply_with_pass(state, action)
+    if action == PASS:
+        state[OCCUPIED] |= 1 << 4  # a stone in the centre: not a pass at all
+
+
+def test_the_kit_holds_a_game_with_a_pass_and_longer_move_names():
+    game = _opening_pass()
+    assert game.format_sequence([PASS, 4, 0]) == "10 5 1"  # "1" is a prefix of "10"
+    assert game.stage(game.play_sequence("10 5")[0]) == "opening"
+    check_game(game, games=100, compiled=False)
+    with pytest.raises(AssertionError, match="places nothing changed the board"):
+        check_game(_opening_pass(_pass_that_places), games=100, compiled=False)
+
+
+class _MisereRules(PlainRules):
+    def winner(self, position):
+        result = position.result
+        return 3 - result if result in (1, 2) else result  # three in a row loses
+
+
+def test_the_kit_holds_a_game_the_side_to_move_wins():
+    # Misère tic-tac-toe: whoever completes three in a row loses, so the game ends with the
+    # side to move the winner (TO_MOVE_WON), and its line is no winning line.
+    misere = dataclasses.replace(_inverted_winner(TICTACTOE), has_winning_line=False,
+                                 reference=lambda: Reference(rules=_MisereRules("tictactoe")))
+    check_game(misere, games=100, compiled=False)
+    state = misere.play_sequence("14253")[0]  # X completes the top row
+    assert (misere.winner(state), misere.terminal_value(state)) == (2, 1.0)
