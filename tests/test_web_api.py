@@ -68,6 +68,11 @@ def test_web_games_describe_their_boards_from_the_game(client):
     assert games["connect4"]["input"] == "column"  # 7 moves, each landing in its own column
     assert games["tictactoe"]["input"] == "cell"
     assert games["tictactoe"]["solver"] and games["connect4"]["solver"]
+    # What the page needs to read and write a game's notation, and help text from the game.
+    assert games["connect4"]["moves"] == list("1234567") and games["connect4"]["separator"] == ""
+    assert games["connect4"]["pass"] is None
+    assert games["connect4"]["move_help"] == "a column number 1-7"
+    assert games["connect4"]["example_moves"] == "4453"
 
 
 def test_web_position_board_legal_moves_and_result(client):
@@ -77,6 +82,7 @@ def test_web_position_board_legal_moves_and_result(client):
     assert position["board"][bottom + 3] == 1 and position["board"][bottom - cols + 3] == 2
     assert position["board"][bottom + 4] == 1 and position["board"][bottom + 2] == 2
     assert position["last"] == bottom + 2 and position["to_move"] == 1
+    assert position["move_list"] == ["4", "4", "5", "3"]
     assert {"move": "4", "cell": bottom - 2 * cols + 3} in position["legal"]
     won = client.post("/api/move", json={"game": "tictactoe", "moves": "1427", "move": "3"})
     assert won.status_code == 200, won.text
