@@ -13,8 +13,10 @@ the game:
 The hot rule functions live in compiled form in each game's module (``Rules``) and are
 reached from compiled code through ``zeroplay.games.dispatch`` (integer dispatch keeps numba's cache
 working). ``Game`` below is the Python-side description: shapes, symmetries, notation,
-rendering, and the defaults that training and agents start from. A game is one module that
-defines both; ``games/registry.py`` lists the modules.
+rendering, stages, its perfect player, its position sets, the defaults that training and
+agents start from, and the reference the conformance kit checks it against. A game is one
+module that defines both (and a TOML recipe beside it); ``games/registry.py`` lists the
+modules.
 """
 
 from __future__ import annotations
