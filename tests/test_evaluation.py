@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -11,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import reference_rules as rules
 
 from zeroplay.evaluate import mistakes as evaluation
 from zeroplay.evaluate.mistakes import (
@@ -24,6 +24,7 @@ from zeroplay.evaluate.mistakes import (
     solved_positions,
 )
 from zeroplay.games import CONNECT4, TICTACTOE
+from zeroplay.games import reference_rules as rules
 from zeroplay.net.network import NetworkConfig, NetworkEvaluator, PolicyValueNet
 from zeroplay.play.agents import Agent, Analysis, PolicyAgent, make_agent
 
@@ -133,6 +134,18 @@ TINY_ROWS = [
 ]
 
 
+def test_stages_count_stones_on_the_board_not_plies():
+    # Three stones after twenty plies (as passes would leave them): still the opening.
+    positions = load_positions(CONNECT4)
+    state = positions.states[:1].copy()
+    state[0, 1], state[0, 2] = 0b111, 20  # OCCUPIED: three stones in column 1; PLY
+    few_stones = positions.take(np.array([0]))
+    few_stones = dataclasses.replace(few_stones, states=state)
+    assert few_stones.stages.tolist() == [0]
+    assert CONNECT4.stage(state[0]) == "opening"
+    assert CONNECT4.stage(CONNECT4.play_sequence("4" * 6 + "3" * 6 + "5" * 3)[0]) == "middle"
+
+
 def test_tsv_reader_and_the_mistake_criterion(tmp_path):
     positions = read_positions(CONNECT4, [tiny_tsv(tmp_path, TINY_ROWS)])
     assert positions.moves == ("4", "111111", "44", "12121")
@@ -185,12 +198,12 @@ def test_bad_header_missing_file_and_missing_shipped_set(tmp_path, monkeypatch):
         read_positions(CONNECT4, [path])
     with pytest.raises(PositionFileError, match="no such file"):
         read_positions(CONNECT4, [tmp_path / "absent.tsv"])
-    monkeypatch.setitem(evaluation.SHIPPED_FILES, "connect4", tmp_path / "absent.tsv")
+    monkeypatch.setattr(evaluation, "SHIPPED_POSITIONS", tmp_path / "absent")
     with pytest.raises(PositionFileError) as error:
         load_positions(CONNECT4)
     assert str(error.value) == "no shipped Connect Four position set; pass --positions FILE"
-    shipped = tiny_tsv(tmp_path, TINY_ROWS, "connect4_positions.tsv")
-    monkeypatch.setitem(evaluation.SHIPPED_FILES, "connect4", shipped)
+    tiny_tsv(tmp_path, TINY_ROWS, CONNECT4.default_positions)
+    monkeypatch.setattr(evaluation, "SHIPPED_POSITIONS", tmp_path)
     assert len(load_positions(CONNECT4)) == 4
 
 
@@ -328,7 +341,7 @@ def test_an_agent_without_fallback_reports_none():
 def test_eval_reports_the_perfect_agents_fallback_on_the_command_line(tmp_path):
     positions = opening_and_end_positions(2)
     path = tmp_path / "openings_and_ends.tsv"
-    shipped = evaluation.SHIPPED_FILES["connect4"].read_text().splitlines()
+    shipped = evaluation.shipped_positions(CONNECT4).read_text().splitlines()
     path.write_text("\n".join([shipped[0], *(line for line in shipped[1:]
                                              if line.split("\t")[0] in positions.moves)]) + "\n")
     args = ("eval", "perfect", "--game", "connect4", "--positions", str(path), "--time", "1e-9",

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
-import reference_rules as rules
 
 from zeroplay.games import CONNECT4, TICTACTOE, IllegalMoveError
+from zeroplay.games import reference_rules as rules
 
 GAMES = {"tictactoe": TICTACTOE, "connect4": CONNECT4}
 
@@ -54,6 +56,17 @@ def test_play_sequence_ignores_surrounding_whitespace(name):
     assert played == [1, 0]
 
 
+@pytest.mark.parametrize(("name", "text", "actions"), [
+    ("connect4", "4 4", [3, 3]), ("connect4", "44,5", [3, 3, 4]),
+    ("connect4", "4, 4 ,5", [3, 3, 4]),
+    ("tictactoe", "5 1,9", [4, 0, 8]),
+])
+def test_play_sequence_skips_spaces_and_commas_between_moves(name, text, actions):
+    game = GAMES[name]
+    assert game.split_moves(text) == [game.format_move(a) for a in actions]
+    assert game.play_sequence(text)[1] == actions
+
+
 @pytest.mark.parametrize("name", GAMES)
 def test_format_sequence_round_trip(name):
     game = GAMES[name]
@@ -88,8 +101,6 @@ BAD_SEQUENCES = [
     ("connect4", "9", 0, "9", "not a move"),
     ("connect4", "0", 0, "0", "not a move"),
     ("connect4", "4a", 1, "a", "not a move"),
-    ("connect4", "4 4", 1, " ", "not a move"),
-    ("connect4", "44,5", 2, ",", "not a move"),
     ("connect4", "4\t4", 1, "\t", "not a move"),
     ("connect4", "-1", 0, "-", "not a move"),
     ("connect4", "44٣", 2, "٣", "not a move"),  # an Arabic-Indic digit three
@@ -195,3 +206,23 @@ def test_parse_move_errors(name, text):
 def test_parse_move_rejects_non_ascii_digits(text):
     with pytest.raises(IllegalMoveError):
         CONNECT4.parse_move(text)
+
+
+# ---- longer notation ----------------------------------------------------------------------
+def test_sequences_of_a_game_with_more_than_nine_actions():
+    # Twelve actions named 1..12: "1" is a prefix of "10", so moves are joined by spaces,
+    # and a run of digits splits greedily by the longest name.
+    wide = dataclasses.replace(TICTACTOE, num_actions=12)
+    assert wide.move_names()[9:] == ["10", "11", "12"]
+    assert wide.format_sequence([9, 0, 11]) == "10 1 12"
+    assert wide.split_moves("10 1 12") == ["10", "1", "12"]
+    assert wide.split_moves("101,12") == ["10", "1", "12"]
+    assert wide.play_sequence("10 1")[1] == [9, 0]
+    assert TICTACTOE.format_sequence([4, 0]) == "51"  # no name is a prefix of another
+
+
+def test_split_moves_names_the_first_move_that_is_no_name():
+    with pytest.raises(IllegalMoveError) as info:
+        CONNECT4.split_moves("44 8")
+    assert (info.value.index, info.value.move) == (2, "8")
+    assert "a column number 1-7" in str(info.value)
