@@ -52,7 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
         "play",
         help="play against the engine in the terminal",
         description=(
-            "Play a game against an agent in the terminal. Type a move number, or a board "
+            "Play a game against an agent in the terminal. Type a move in the game's "
+            "notation (the prompt lists the legal ones; help says what a move is), or a board "
             "command: undo, redo, moves, hint, save FILE, load FILE, help (lists them), "
             "quit. The last move is marked, in brackets without colour. "
             "Evaluations run from -1 (lost) to +1 (won) for the side named; +-1.00 marked "
