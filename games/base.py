@@ -161,7 +161,9 @@ class PositionRange:
 
 def read_run_defaults(path: Path) -> dict[str, Any]:
     """A game's default training recipe: the TOML file beside its module (sections and keys
-    of ``zeroplay.learn.config.RunConfig``)."""
+    of ``zeroplay.learn.config.RunConfig``); without one, the configuration's own defaults."""
+    if not path.is_file():
+        return {}
     with path.open("rb") as file:
         return tomllib.load(file)
 

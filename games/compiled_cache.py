@@ -16,10 +16,12 @@ A ``NUMBA_CACHE_LOCATOR_CLASSES`` set by the user replaces numba's locators, thi
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
 import importlib.util
 import os
+from pathlib import Path
 from typing import Any
 
 from zeroplay.games.registry import GAME_MODULES
@@ -39,11 +41,32 @@ def _module_file(name: str) -> str | None:
     return os.path.realpath(spec.origin) if spec is not None and spec.origin else None
 
 
+def _games_imported_by(path: str) -> list[str]:
+    """The ``zeroplay.games`` modules that the file at ``path`` imports at its top (a game
+    module's compiled rules may inline constants or kernels from a neighbour, e.g. its board
+    geometry; a function's lazy import compiles nothing in); read with ``ast``, nothing runs."""
+    found = []
+    for node in ast.parse(Path(path).read_text(), path).body:
+        if isinstance(node, ast.ImportFrom) and node.module == "zeroplay.games":
+            found += [f"zeroplay.games.{alias.name}" for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("zeroplay.games."):
+            found.append(node.module)
+    return found
+
+
 def stamped_files() -> list[str]:
     """The source files whose contents the dependent kernels' cache entries are stamped with:
-    ``SOURCE_MODULES`` and every game module in ``games/registry.py``."""
+    ``SOURCE_MODULES``, every game module in ``games/registry.py``, and the modules of
+    ``games/`` those import (a game may be several files)."""
     names = [*SOURCE_MODULES, *(f"zeroplay.games.{game}" for game in GAME_MODULES)]
-    return sorted({path for path in map(_module_file, names) if path is not None})
+    paths: set[str] = set()
+    while names:
+        path = _module_file(names.pop())
+        if path is None or path in paths or not path.endswith(".py"):
+            continue
+        paths.add(path)
+        names += _games_imported_by(path)
+    return sorted(paths)
 
 
 @functools.cache

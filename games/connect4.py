@@ -32,10 +32,9 @@ from zeroplay.games.base import (
     spaced_row,
     styled,
 )
+from zeroplay.games.connect4_board import COLUMN_BITS, HEIGHT, WIDTH
 
 GAME_ID = 1
-WIDTH, HEIGHT = 7, 6
-COLUMN_BITS = HEIGHT + 1
 NUM_PLANES = 3
 
 

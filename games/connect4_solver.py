@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from zeroplay.games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
-from zeroplay.games.connect4 import COLUMN_BITS, HEIGHT, WIDTH
+from zeroplay.games.connect4_board import COLUMN_BITS, HEIGHT, WIDTH
 
 CELLS = WIDTH * HEIGHT
 MIN_SCORE = -(CELLS // 2) + 3  # -18: the opponent wins with its 4th stone
