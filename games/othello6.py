@@ -204,7 +204,9 @@ def board_encode(state, planes, size) -> None:
             planes[3, row, col] = 1.0
 
 
-@njit(cache=True)
+# Recursive cached kernels carry one explicit signature: with two (inferred from differently
+# typed calls) numba's cache loaded a version whose recursive call crashed (exit 139).
+@njit("int64(uint64, uint64, int64, int64)", cache=True)
 def perft_bits(own, opp, depth, size):
     """Positions reached by exactly ``depth`` plies (a pass is a ply; a game that ends sooner
     counts nothing)."""

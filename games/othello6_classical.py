@@ -94,7 +94,9 @@ def static_key(move):
     return 2
 
 
-@njit(cache=True)
+# One explicit signature: a recursive kernel cached with several crashed when loaded (exit
+# 139; see perft_bits in zeroplay.games.othello6).
+@njit("int64(uint64, uint64, int64, int64, int64, int64, int64[:, ::1])", cache=True)
 def alphabeta(own, opp, depth, alpha, beta, ply, scratch):
     """Fail-soft negamax value of the position to ``depth`` plies (``scratch[ply]`` holds the
     ply's ordered moves)."""

@@ -142,7 +142,10 @@ def order_moves(own, opp, moves, hint, empties, ply, search_moves, search_order)
     return count
 
 
-@njit(cache=True)
+# One explicit signature: a recursive kernel cached with several crashed when loaded (exit
+# 139; see perft_bits in zeroplay.games.othello6).
+@njit("int64(uint64, uint64, int64, int64, int64, uint64[:, ::1], int8[:, ::1], int64[::1], "
+      "int64[:, ::1], int64[:, ::1])", cache=True)
 def negamax(own, opp, alpha, beta, ply, keys, bounds, counters, search_moves, search_order):
     """The score of the position (``own`` to move) if it lies in (alpha, beta); otherwise a
     bound on it on the same side of the window (fail-soft)."""
@@ -372,7 +375,10 @@ if __name__ == "__main__":
     # python -m zeroplay.games.othello6_solver [--weak] [empties ...]
     import sys
 
+    # The kernels of this __main__ copy of the module must not run: compiled here they would
+    # share the cache files of the imported module's and crash it (seen: exit 139).
+    from zeroplay.games import othello6_solver
+
     arguments = sys.argv[1:]
-    weak_only = "--weak" in arguments
     counts = [int(a) for a in arguments if a != "--weak"] or [10, 12, 14, 16]
-    benchmark(counts, weak=weak_only)
+    othello6_solver.benchmark(counts, weak="--weak" in arguments)

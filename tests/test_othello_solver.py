@@ -124,3 +124,34 @@ def test_a_finished_game_is_refused():
         OthelloSolver().score(finished)
     with pytest.raises(ValueError, match="game is over"):
         OthelloSolver().move_scores(finished)
+
+
+CACHED_RUN = """
+import numpy as np
+from zeroplay.games import othello6
+from zeroplay.games.othello6_classical import classical_move
+from zeroplay.games.othello6_solver import OthelloSolver, random_position
+state = random_position(np.random.default_rng(5), 12)
+print(othello6.perft(othello6.GAME.initial_state(), 6), OthelloSolver(12).score(state),
+      classical_move(state, 3, 7))
+"""
+
+
+def test_a_new_process_runs_the_cached_kernels():
+    """The recursive kernels (perft, the solver's negamax, the opponent's alphabeta) as
+    numba's cache gives them to a second process. Compiled with two signatures each, they
+    were cached so and the second process crashed (exit 139) on its first search."""
+    import subprocess
+    import sys
+
+    from zeroplay.games.othello6_classical import classical_move
+    from zeroplay.games.othello6_solver import random_position
+
+    state = random_position(np.random.default_rng(5), 12)
+    expected = (f"{othello.perft(GAME.initial_state(), 6)} {OthelloSolver(12).score(state)} "
+                f"{classical_move(state, 3, 7)}")  # compiled (or loaded) and cached here
+    for _ in range(2):  # the first may compile what this process did not; the second loads
+        run = subprocess.run([sys.executable, "-c", CACHED_RUN], capture_output=True,
+                             text=True, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert run.stdout.split() == expected.split()
