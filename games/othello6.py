@@ -94,12 +94,6 @@ def popcount(x):
 
 
 @njit(cache=True, inline="always")
-def lowest_bit_index(x):
-    """Index of the lowest set bit of a non-zero uint64."""
-    return popcount((x & (~x + np.uint64(1))) - np.uint64(1))
-
-
-@njit(cache=True, inline="always")
 def step(x, d, size):
     """Every stone of bitboard ``x`` moved one cell in direction ``d`` (off-board ones drop)."""
     return ((x << SHIFT_LEFT[size, d]) >> SHIFT_RIGHT[size, d]) & STEP_MASK[size, d]
