@@ -246,8 +246,9 @@ class OthelloSolver:
 
     ``state`` is a ``zeroplay.games.othello6`` state; finished positions raise ``ValueError``.
     The table lives as long as the solver, so positions solved one after another share work;
-    ``reset()`` empties it. Meant for endgames (up to about 16 empty cells: the report of
-    tests/test_othello_solver.py's benchmark gives the times).
+    ``reset()`` empties it. Meant for endgames: ``python -m zeroplay.games.othello6_solver``
+    prints the median time at each count of empty cells (16: 0.04 s here, 22: about 4 s; the
+    start, 32, is out of reach).
     """
 
     #: A timed search checks the clock after about this many nodes.
