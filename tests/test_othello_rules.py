@@ -3,6 +3,8 @@ against known perft counts, and against the plain-Python reference below (6x6)."
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -96,6 +98,10 @@ def legal_actions(state: np.ndarray, size: int) -> list[int]:
 
 # ---- OpenSpiel, 8x8 ---------------------------------------------------------------------
 def openspiel_game():
+    if os.environ.get("CI"):  # CI installs the dev extra, OpenSpiel with it: never skip there
+        import pyspiel
+
+        return pyspiel.load_game("othello")
     pyspiel = pytest.importorskip(
         "pyspiel", reason="OpenSpiel (open_spiel) is not installed: the differential test "
         "needs it (pip install open_spiel)")
