@@ -568,6 +568,8 @@ def test_self_play_makes_one_search_call_and_at_most_one_advance_a_move(monkeypa
     _, stats = play_games(TICTACTOE, PythonUniform(), cfg, seed=1)
     rounds = calls.pop("search")
     assert calls.pop("advance_many") <= rounds <= stats.moves
-    calls.pop("simulate"), calls.pop("read")  # what search does, once each a call
+    extra = {name: n for name, n in calls.items()
+             if name not in ("simulate", "read", "entry_kernels")}
+    assert extra == {"set_root": games}  # a root placed once a game, nothing else a move
+    assert calls.pop("simulate", 0) == calls.pop("read", 0) == rounds  # what search does
     assert calls.pop("entry_kernels") == 1  # the constructor's
-    assert calls == {"set_root": games}  # a root placed once a game, nothing else a move
