@@ -212,7 +212,8 @@ def test_browser_plays_against_the_engine_and_shows_its_view(server, page):
 def test_browser_opens_a_run_sees_its_plots_update_and_plays_a_checkpoint(server, page, runs):
     page.goto(f"{server}/")
     page.click("#tab-runs")
-    page.click("#runs li[data-run='ttt-small']")
+    # The server may still be finishing an earlier test's search on a busy machine.
+    page.click("#runs li[data-run='ttt-small']", timeout=WAIT_MS)
     page.wait_for_selector(".run-plot[data-points='3'] canvas", timeout=WAIT_MS)
     titles = [t.get_attribute("data-plot") for t in page.locator(".run-plot").all()]
     assert titles == ["Losses", "Strength by generation", "Mistakes by stage (raw network)"]
