@@ -54,8 +54,9 @@ class SelfPlayConfig:
     resign_threshold: float = setting(-1.0, -1, 1)  # resign below this root value; -1 never
     no_resign_fraction: float = setting(0.2, 0, 1)  # games that never resign (false ones)
     # "puct" or "gumbel" (zeroplay.search.action_selection), for self-play, gating and
-    # evaluation searches. Gumbel self-play records the improved policy as the policy target and mixes no
-    # Dirichlet noise (the Gumbel draw explores); temperature_moves then does nothing.
+    # evaluation searches. Gumbel self-play records the improved policy as the policy target
+    # and mixes no Dirichlet noise (the Gumbel draw explores); temperature_moves then does
+    # nothing.
     search: str = "puct"
     max_considered_actions: int = setting(16, 1)  # Gumbel: root moves sampled
     # Gumbel: scale of the root's Gumbel draw in self-play (exploration); agents that play
