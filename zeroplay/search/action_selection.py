@@ -59,13 +59,14 @@ def puct_child(tree, b, node, params) -> int:
                     best, best_key = child, key
         return best
     sqrt_visits = math.sqrt(max(tree.visits[b, node], 1))
-    fpu = fpu_value(tree, b, node, params)
+    fpu = fpu_value(tree.visits[b, node], tree.value_sum[b, node], params)
     best, best_score = -1, -1e30
     for child in range(start, end):
         if tree.solved[b, child] and tree.solved_value[b, child] < 0:
             continue  # a proven loss for the side to move here
         visits = tree.visits[b, child]
-        q = fpu_q(tree, b, child, fpu)
+        q = fpu_q(tree.solved[b, child], tree.solved_value[b, child], tree.value_sum[b, child],
+                  visits, fpu)
         score = q + params.c_puct * tree.prior[b, child] * sqrt_visits / (1 + visits)
         if score > best_score:
             best, best_score = child, score

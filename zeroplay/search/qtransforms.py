@@ -23,25 +23,31 @@ LOG_FLOOR = 1e-30  # a zero prior's logit stays finite (the move can still be co
 # ---- PUCT: first-play urgency ----------------------------------------------------------------
 
 
+# The walk calls these at every node and child: they take the node's numbers, not the tree,
+# because an inlined kernel handed the tree (a tuple of 17 arrays) and branching inside
+# leaves numba's reference counting of every array in the walk's loop (a third of PUCT's
+# tree-only speed).
+
+
 @njit(cache=True, inline="always")
-def fpu_value(tree, b, node, params) -> float:
-    """The Q of ``node``'s unvisited children: ``fpu_value``, plus the node's own value for
-    its side to move when ``fpu_relative`` (a reduction from the parent's Q)."""
+def fpu_value(parent_visits, parent_value_sum, params) -> float:
+    """The Q of a node's unvisited children, from the node's visits and value sum:
+    ``fpu_value``, plus the node's own value for its side to move when ``fpu_relative`` (a
+    reduction from the parent's Q)."""
     fpu = params.fpu_value
-    parent_visits = tree.visits[b, node]
     if params.fpu_relative and parent_visits > 0:
-        fpu += -tree.value_sum[b, node] / parent_visits
+        fpu += -parent_value_sum / parent_visits
     return fpu
 
 
 @njit(cache=True, inline="always")
-def fpu_q(tree, b, child, fpu) -> float:
-    """``child``'s Q: exact when proven, its mean when visited, else ``fpu``."""
-    if tree.solved[b, child]:
-        return float(tree.solved_value[b, child])
-    visits = tree.visits[b, child]
+def fpu_q(solved, solved_value, value_sum, visits, fpu) -> float:
+    """A child's Q from its proof, value sum and visits: exact when proven, its mean when
+    visited, else ``fpu``."""
+    if solved:
+        return float(solved_value)
     if visits > 0:
-        return tree.value_sum[b, child] / visits
+        return value_sum / visits
     return fpu
 
 
