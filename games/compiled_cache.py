@@ -11,6 +11,10 @@ nothing changes, a new process loads them from the cache as before.
 
 ``games/dispatch.py`` calls ``follow_sources()`` before its kernels are defined, and every
 dependent module imports it before defining its own, so each process stamps the same kernels.
+Any other module whose cached kernels inline a neighbour in ``games/`` (a solver or an opponent
+built on a game's kernels, a game on its board geometry) calls ``follow_sources(__file__)``
+at its top, and its kernels are stamped the same way (tests/test_compiled_cache.py finds the
+modules that should).
 A ``NUMBA_CACHE_LOCATOR_CLASSES`` set by the user replaces numba's locators, this one too.
 """
 
@@ -81,9 +85,18 @@ def sources_stamp() -> str:
     return digest.hexdigest()
 
 
+# Files that asked to be stamped: follow_sources(__file__).
+_FOLLOWERS: set[str] = set()
+
+
 @functools.cache
-def dependent_files() -> frozenset[str]:
+def _dependent_module_files() -> frozenset[str]:
     return frozenset(path for path in map(_module_file, DEPENDENT_MODULES) if path is not None)
+
+
+def dependent_files() -> frozenset[str]:
+    """The files whose kernels are stamped: ``DEPENDENT_MODULES``' and the followers'."""
+    return _dependent_module_files() | _FOLLOWERS
 
 
 def _numba_locator_classes() -> list:
@@ -131,8 +144,11 @@ class SourcesStampLocator:
         return getattr(self._inner, name)
 
 
-def follow_sources() -> None:
-    """Stamp the cache entries of the dependent kernels defined from now on (idempotent)."""
+def follow_sources(follower: str | None = None) -> None:
+    """Stamp the cache entries of the dependent kernels defined from now on (idempotent);
+    ``follower`` (a module's ``__file__``): that module's kernels too."""
+    if follower is not None:
+        _FOLLOWERS.add(os.path.realpath(follower))
     classes = _numba_locator_classes()
     if SourcesStampLocator not in classes:
         classes.insert(0, SourcesStampLocator)

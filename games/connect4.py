@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from zeroplay.games import compiled_cache
 from zeroplay.games.base import (
     DRAW,
     LAST_MOVER_WON,
@@ -33,6 +34,8 @@ from zeroplay.games.base import (
     styled,
 )
 from zeroplay.games.connect4_board import COLUMN_BITS, HEIGHT, WIDTH
+
+compiled_cache.follow_sources(__file__)  # its kernels inline the board geometry
 
 GAME_ID = 1
 NUM_PLANES = 3

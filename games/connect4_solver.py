@@ -28,8 +28,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, PLY, STATUS, STONES
 from zeroplay.games.connect4_board import COLUMN_BITS, HEIGHT, WIDTH
+
+compiled_cache.follow_sources(__file__)  # its kernels inline the board geometry
 
 CELLS = WIDTH * HEIGHT
 MIN_SCORE = -(CELLS // 2) + 3  # -18: the opponent wins with its 4th stone

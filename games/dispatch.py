@@ -13,7 +13,7 @@ from zeroplay.games import compiled_cache, make_dispatch
 make_dispatch.check_current()  # one line, not a traceback, when the registry changed since
 compiled_cache.follow_sources()  # these kernels and their callers follow the games' sources
 
-from zeroplay.games import connect4, tictactoe  # noqa: E402
+from zeroplay.games import connect4, othello6, tictactoe  # noqa: E402
 
 
 @njit(cache=True)
@@ -23,6 +23,8 @@ def legal_mask(game_id, state, out):
         return tictactoe.legal_mask(state, out)
     if game_id == connect4.GAME_ID:
         return connect4.legal_mask(state, out)
+    if game_id == othello6.GAME_ID:
+        return othello6.legal_mask(state, out)
     raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
@@ -33,6 +35,8 @@ def is_legal(game_id, state, action):
         return tictactoe.is_legal(state, action)
     if game_id == connect4.GAME_ID:
         return connect4.is_legal(state, action)
+    if game_id == othello6.GAME_ID:
+        return othello6.is_legal(state, action)
     raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
@@ -45,6 +49,9 @@ def apply_action(game_id, state, action):
     if game_id == connect4.GAME_ID:
         connect4.apply_action(state, action)
         return
+    if game_id == othello6.GAME_ID:
+        othello6.apply_action(state, action)
+        return
     raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")
 
 
@@ -56,5 +63,8 @@ def encode(game_id, state, planes):
         return
     if game_id == connect4.GAME_ID:
         connect4.encode(state, planes)
+        return
+    if game_id == othello6.GAME_ID:
+        othello6.encode(state, planes)
         return
     raise ValueError("unknown game id (none of the games games/dispatch.py was generated for)")

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, STATUS, STONES
 from zeroplay.games.othello6 import (
     BOARD_MASK,
@@ -30,6 +31,8 @@ from zeroplay.games.othello6 import (
     move_bits,
     popcount,
 )
+
+compiled_cache.follow_sources(__file__)  # its kernels inline othello6's move generator
 
 WIN = 10_000
 INFINITY = 1_000_000

@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, STATUS, STONES
 from zeroplay.games.othello6 import (
     BOARD_MASK,
@@ -39,6 +40,8 @@ from zeroplay.games.othello6 import (
     popcount,
     unsigned,
 )
+
+compiled_cache.follow_sources(__file__)  # its kernels inline othello6's move generator
 
 MAX_SCORE = NUM_CELLS  # no disc difference is larger
 INFINITY = MAX_SCORE + 1

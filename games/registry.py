@@ -6,4 +6,4 @@ After adding a line, run ``python -m zeroplay.games.make_dispatch`` (importing
 ``zeroplay.games.dispatch`` says so in one line if you forget).
 """
 
-GAME_MODULES: tuple[str, ...] = ("tictactoe", "connect4")
+GAME_MODULES: tuple[str, ...] = ("tictactoe", "connect4", "othello6")

@@ -93,13 +93,13 @@ def test_a_game_missing_from_the_dispatch_is_one_line(tmp_path):
     tree = copy_package(tmp_path)
     text = (tree / "games" / "tictactoe.py").read_text()
     assert text.count("GAME_ID = 0\n") == 1 and text.count('name="tictactoe",') == 1
-    text = text.replace("GAME_ID = 0\n", "GAME_ID = 2\n")
+    text = text.replace("GAME_ID = 0\n", "GAME_ID = 9\n")
     (tree / "games" / "tictactoe2.py").write_text(
         text.replace('name="tictactoe",', 'name="tictactoe2",'))
     registry = tree / "games" / "registry.py"
-    old = '("tictactoe", "connect4")'
+    old = '"othello6")'
     assert registry.read_text().count(old) == 1
-    new = '("tictactoe", "connect4", "tictactoe2")'
+    new = '"othello6", "tictactoe2")'
     registry.write_text(registry.read_text().replace(old, new))
     result = subprocess.run(
         [sys.executable, "-m", "zeroplay", "arena", "random", "mcts:10", "--game", "tictactoe2",
@@ -108,7 +108,8 @@ def test_a_game_missing_from_the_dispatch_is_one_line(tmp_path):
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [
         "zeroplay arena: error: games/dispatch.py has no rules for tictactoe2 (games/registry.py "
-        "lists tictactoe, connect4, tictactoe2): run python -m zeroplay.games.make_dispatch"]
+        "lists tictactoe, connect4, othello6, tictactoe2): run python -m "
+        "zeroplay.games.make_dispatch"]
 
 
 def project_imports(path: Path) -> set[str]:
@@ -150,3 +151,41 @@ def test_every_kernel_that_calls_game_rules_follows_their_sources():
             built_from = {m for m in imports if m in kernel_modules or m == "zeroplay.games.base"}
             assert built_from <= sources, f"{name} uses {built_from - sources}: stamp them"
     assert {Path(p).name for p in stamped_files()} >= {"tictactoe.py", "dispatch.py", "loop.py"}
+
+
+def follows_sources(path: Path) -> bool:
+    """Whether the file at ``path`` calls ``compiled_cache.follow_sources(__file__)`` at its
+    top (before its kernels are defined, as the stamp must be in place by then)."""
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.FunctionDef):
+            return False
+        call = node.value if isinstance(node, ast.Expr) else None
+        if (isinstance(call, ast.Call) and getattr(call.func, "attr", None) == "follow_sources"
+                and [getattr(a, "id", None) for a in call.args] == ["__file__"]):
+            return True
+    return False
+
+
+def test_kernels_that_inline_another_games_module_follow_its_source():
+    # numba's own stamp covers only the defining file: a solver or opponent whose kernels
+    # inline a game's kernels or board constants (othello6_solver: othello6's move
+    # generator; connect4_solver: connect4_board's geometry) would keep the old ones.
+    from zeroplay.games.compiled_cache import DEPENDENT_MODULES, dependent_files
+
+    followers = []
+    for path in sorted((ROOT / "games").glob("*.py")):
+        name = f"zeroplay.games.{path.stem}"
+        # The imports at its top (a function's lazy import inlines nothing).
+        top_imports = {node.module for node in ast.parse(path.read_text()).body
+                       if isinstance(node, ast.ImportFrom) and node.module}
+        neighbours = {m for m in top_imports if m.startswith("zeroplay.games.")} - {
+            "zeroplay.games.base", "zeroplay.games.make_dispatch"}
+        if defines_cached_kernels(path) and neighbours and name not in DEPENDENT_MODULES:
+            assert follows_sources(path), (
+                f"{path.name} inlines {sorted(neighbours)} into cached kernels: call "
+                "compiled_cache.follow_sources(__file__) before defining them")
+            followers.append(path)
+    assert {p.name for p in followers} >= {"othello6_solver.py", "othello6_classical.py"}
+    import zeroplay.games.othello6_solver  # noqa: F401  (registers itself on import)
+
+    assert os.path.realpath(ROOT / "games" / "othello6_solver.py") in dependent_files()
