@@ -204,6 +204,11 @@ class Game:
     default_positions: str | None = None
     position_ranges: Mapping[str, PositionRange] = field(repr=False, default_factory=dict)
     openspiel_name: str | None = None  # the same game in OpenSpiel (``bench``'s comparison)
+    # Fixed opponents the game ships, by name: ``make_agent("NAME:N")`` plays
+    # ``opponents[NAME](N)``, a move function ``(state, seed) -> action`` (N: its strength,
+    # e.g. a search depth; ValueError for one it does not take).
+    opponents: Mapping[str, Callable[[int], Callable[[np.ndarray, int], int]]] = field(
+        repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.title:
@@ -261,6 +266,13 @@ class Game:
         return planes
 
     # ---- symmetries ---------------------------------------------------------------------
+    def transform_state(self, state: np.ndarray, symmetry: Symmetry) -> np.ndarray | None:
+        """The position ``symmetry`` maps ``state`` to, or None where the game does not say
+        (enough when every symmetry keeps the start position: the conformance kit then
+        replays the moves' images; a game with a symmetry that moves the start, e.g. one
+        swapping its colours, must give it)."""
+        return None
+
     def transform_planes(self, planes: np.ndarray, symmetry: Symmetry) -> np.ndarray:
         """Apply ``symmetry`` to planes shaped ``(..., num_planes, rows, cols)``."""
         flat = planes.reshape(*planes.shape[:-2], -1)

@@ -19,8 +19,8 @@ inside (8x8 uses bit 63) and stored in the state as the same 64 bits read as ``i
 
 from __future__ import annotations
 
-import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -34,11 +34,15 @@ from zeroplay.games.base import (
     STATUS,
     STONES,
     TO_MOVE_WON,
+    AgentDefaults,
     Game,
     IllegalMoveError,
+    PerfectPlayer,
+    Reference,
     Rules,
     Symmetry,
     cell_of_player,
+    read_run_defaults,
     spaced_row,
     styled,
 )
@@ -280,9 +284,6 @@ def _symmetries() -> tuple[Symmetry, ...]:
                  for name, image in images.items())
 
 
-_MOVE = re.compile(r"\s*(pass|[a-z][0-9]+)\s*,?", re.IGNORECASE)
-
-
 class Othello6(Game):
     """Othello on 6x6: moves ``a1``..``f6`` (file, then rank from the top) and ``pass``."""
 
@@ -308,48 +309,24 @@ class Othello6(Game):
         raise IllegalMoveError(
             f"{text!r} is not a move: expected a cell a1..{last}{self.size} or pass", move=text)
 
-    def play_sequence(self, moves: str) -> tuple[np.ndarray, list[int]]:
-        """The state after moves such as ``d3c3c4`` or ``d3 c3 pass``, and its actions.
-
-        Raises ``IllegalMoveError`` naming the first offending move and its (0-based) index.
-        """
-        state, actions = self.initial_state(), []
-        position, text = 0, moves.rstrip()
-        while position < len(text):
-            found = _MOVE.match(text, position)
-            index = len(actions)
-            if found is None:
-                word = text[position:].split()[0]
-                raise IllegalMoveError(f"move {index + 1} ({word!r}): not a move, expected "
-                                       f"a cell a1..{FILES[self.size - 1]}{self.size} or pass",
-                                       index, word)
-            word = found.group(1)
-            try:
-                action = self.parse_move(word)
-            except IllegalMoveError as error:
-                raise IllegalMoveError(f"move {index + 1}: {error}", index, word) from None
-            if self.is_terminal(state) or not self.rules.is_legal(state, action):
-                reason = ("the game is already over" if self.is_terminal(state)
-                          else self.illegal_reason)
-                raise IllegalMoveError(f"move {index + 1} ({word!r}): {reason}", index, word)
-            self.rules.apply_action(state, action)
-            actions.append(action)
-            position = found.end()
-        return state, actions
-
-    def format_sequence(self, actions: list[int]) -> str:
-        return " ".join(self.format_move(a) for a in actions)
-
     @property
     def illegal_reason(self) -> str:
         return "a move must turn over a stone (pass only when none can)"
 
-    def landing_cell(self, state: np.ndarray, action: int) -> int:
-        """The cell a placement fills; -1 for ``pass``, which places nothing."""
-        return -1 if action == PASS else action
+    def landing_cell(self, state: np.ndarray, action: int) -> int | None:
+        """The cell a placement fills; None for ``pass``, which places nothing."""
+        return None if action == PASS else action
 
-    def winning_line(self, state: np.ndarray) -> list[int]:
-        return []  # Othello is won by counting, not by a line
+    def transform_state(self, state: np.ndarray, symmetry: Symmetry) -> np.ndarray:
+        """The position ``symmetry`` maps ``state`` to (bit ``cell`` is cell ``cell``): the
+        same side to move, its stones moved."""
+        image = state.copy()
+        for field in (STONES, OCCUPIED):
+            bits = unsigned(state[field])
+            moved = sum(1 << cell for cell, source in enumerate(symmetry.cell_source)
+                        if (bits >> int(source)) & 1)
+            image[field] = np.uint64(moved).astype(np.int64)
+        return image
 
     def format_cell(self, cell: int) -> str:
         return f"{FILES[cell % self.size]}{cell // self.size + 1}"
@@ -373,7 +350,7 @@ class Othello6(Game):
                 cell = row * self.size + col
                 mark = marks[cell_of_player(state, cell)]
                 cells.append(styled(mark, cell == last, cell in line) if color else mark)
-            marked = (None if color or last is None or last < 0 or last // self.size != row
+            marked = (None if color or last is None or last // self.size != row
                       else last % self.size)
             rows.append(f"{row + 1}" + spaced_row(cells, marked) + f"{row + 1}")
         black, white = self.stone_counts(state)
@@ -381,9 +358,35 @@ class Othello6(Game):
         return "\n".join(rows)
 
 
+def _perfect_player() -> PerfectPlayer:
+    from zeroplay.games.othello6_solver import PerfectOthello
+
+    return PerfectOthello()
+
+
+def _reference() -> Reference:
+    from zeroplay.games.othello6_reference import PlainOthello
+
+    # Distinct positions (board and side to move) after n plies from the start, counted by
+    # zeroplay.games.testing.count_positions on these rules and by a breadth-first walk of
+    # the plain-Python reference alike (tests/test_othello_game.py repeats the latter).
+    return Reference(positions_by_ply=POSITIONS_BY_PLY, rules=PlainOthello(SIZE))
+
+
+POSITIONS_BY_PLY = (1, 4, 12, 54, 236, 1256, 6528)
+
+
+def _classical(depth: int) -> Callable[[np.ndarray, int], int]:
+    """The classical opponent searching ``depth`` plies, as a move function (state, seed)."""
+    from zeroplay.games.othello6_classical import classical_move
+
+    if depth < 1:
+        raise ValueError("the classical opponent searches at least 1 ply")
+    return lambda state, seed: int(classical_move(state, depth, seed))
+
+
 def make_game(game_id: int = GAME_ID) -> Othello6:
-    """The 6x6 game's description for the registry (training and agent defaults are the
-    framework's until a recipe is tuned)."""
+    """The 6x6 game's description for the registry."""
     return Othello6(
         name="othello6",
         game_id=game_id,
@@ -396,6 +399,21 @@ def make_game(game_id: int = GAME_ID) -> Othello6:
         typical_legal_moves=5.2,
         symmetries=_symmetries(),
         rules=Rules(legal_mask, is_legal, apply_action, encode),
+        run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
+        agent_defaults=AgentDefaults(simulations=200, opening_moves=2),
+        title="Othello 6x6",
+        move_help="a cell a1-f6, or pass when you have no move",
+        example_moves="c2 b2",
+        pass_action=PASS,
+        has_winning_line=False,
+        # Opening up to 12 stones, end from 20 (16 empties or fewer: the solver is exact there).
+        stage_bounds=(12, 19),
+        perfect_player=_perfect_player,
+        reference=_reference,
+        # Late-game positions labelled by the solver (benchmarks/make_othello6_positions.py).
+        default_positions="othello6_positions.tsv",
+        opponents={"classical": _classical},
+        openspiel_name=None,
     )
 
 

@@ -333,6 +333,37 @@ class OthelloSolver:
             if nodes_left <= 0 or (deadline is not None and time.perf_counter() >= deadline):
                 return False
 
+class PerfectOthello:
+    """6x6 Othello's perfect player (``zeroplay.games.base.PerfectPlayer``) for endgames: the
+    solver's disc differences, given ``seconds`` a position with at most ``MAX_EMPTIES``
+    empty cells (beyond, None at once: it would not finish)."""
+
+    exhaustive = False  # the opening is out of reach: agents need a fallback
+    MAX_EMPTIES = 18  # about 1 s here (python -m zeroplay.games.othello6_solver 18)
+
+    def __init__(self) -> None:
+        self._solver: OthelloSolver | None = None  # its 19 MiB table made on first use
+
+    @property
+    def solver(self) -> OthelloSolver:
+        if self._solver is None:
+            self._solver = OthelloSolver()
+        return self._solver
+
+    def move_scores(self, state: np.ndarray, seconds: float) -> np.ndarray | None:
+        if NUM_CELLS - unsigned(state[OCCUPIED]).bit_count() > self.MAX_EMPTIES:
+            return None
+        scores, exact = self.solver.solve(state, seconds=seconds)
+        return scores.astype(np.int64) if exact else None
+
+    def describe_score(self, state: np.ndarray, score: int) -> str:
+        """The result and its final disc difference under perfect play."""
+        if score == 0:
+            return "a draw"
+        discs = f"{abs(score)} disc{'s' if abs(score) != 1 else ''}"
+        return f"a win by {discs}" if score > 0 else f"a loss by {discs}"
+
+
 def _bitboards(state: np.ndarray) -> tuple[np.uint64, np.uint64]:
     """(side to move's stones, opponent's) of an unfinished state."""
     if state[STATUS] != ONGOING:

@@ -9,7 +9,8 @@ new game's:
 
 Consistency: random games, checking at every position the legal moves against the compiled
 dispatch, the notation both ways, each move's stone where ``landing_cell`` says (a pass
-places none), the result against ``terminal_value`` and ``winning_line``, and the symmetries.
+places none), the result against ``terminal_value`` and ``winning_line``, and the symmetries
+(replayed from the start, and through ``Game.transform_state`` where the game gives it).
 Correctness: the reference's counts (distinct positions after each ply, every game, every
 position), and its independent rules played side by side on random games (board, legal moves,
 result). ``compiled=False`` skips what needs the game's registry line and compiled dispatch
@@ -23,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from zeroplay.games import dispatch
-from zeroplay.games.base import OCCUPIED, PLY, STATE_SIZE, Game, Reference
+from zeroplay.games.base import OCCUPIED, PLY, STATE_SIZE, Game, Reference, Symmetry
 from zeroplay.games.registry import GAME_MODULES
 
 
@@ -80,11 +81,11 @@ def _check_description(game: Game) -> None:
     state = game.initial_state()
     assert state.shape == (STATE_SIZE,) and not game.is_terminal(state)
     assert game.to_move(state) == 1 and game.winner(state) is None
-    for symmetry in game.symmetries:  # permutations that keep the start position
+    for symmetry in game.symmetries:  # permutations; one that moves the start, a state map
         assert sorted(symmetry.cell_source.tolist()) == list(range(cells)), symmetry.name
         assert sorted(symmetry.action_source.tolist()) == list(range(game.num_actions))
-        assert np.array_equal(game.transform_planes(game.encode(state), symmetry),
-                              game.encode(state)), f"{symmetry.name} moves the start position"
+        assert _keeps_start(game, symmetry) or game.transform_state(state, symmetry) is not None, (
+            f"{symmetry.name} moves the start position: give Game.transform_state")
     if game.pass_action is not None:
         assert 0 <= game.pass_action < game.num_actions, f"{game.name}: pass_action out of range"
     first, second = game.stage_limits()
@@ -205,23 +206,49 @@ def _check_ending(game: Game, state: np.ndarray, actions: list[int]) -> None:
         raise _fail(game, actions, "winning_line has a cell without the winner's stone")
 
 
+def _keeps_start(game: Game, symmetry: Symmetry) -> bool:
+    planes = game.encode(game.initial_state())
+    return np.array_equal(game.transform_planes(planes, symmetry), planes)
+
+
 def _check_symmetries(game: Game, actions: list[int]) -> None:
-    """Playing the image of every move from the (symmetric) initial position reaches the image
-    of every position: planes, legal moves and results."""
+    """Every symmetry maps each position of the game onto an equivalent one: planes, legal
+    moves and results. A symmetry that keeps the start is checked by playing the image of
+    every move from it; where the game maps states (``Game.transform_state``; it must for a
+    symmetry that moves the start, e.g. one swapping its colours), also each move's image
+    from each position's image must reach the next position's image."""
     for symmetry in game.symmetries[1:]:
         image_of = np.argsort(symmetry.action_source)  # action a -> its image
-        state, image = game.initial_state(), game.initial_state()
+        if _keeps_start(game, symmetry):
+            state, image = game.initial_state(), game.initial_state()
+            for played, action in enumerate(actions):
+                _check_image(game, state, image, symmetry, actions[:played])
+                state = game.apply(state, action)
+                image = game.apply(image, int(image_of[action]))
+            if game.winner(image) != game.winner(state):
+                raise _fail(game, actions, f"{symmetry.name}: the image game ends otherwise")
+        state = game.initial_state()
+        if game.transform_state(state, symmetry) is None:
+            continue
         for played, action in enumerate(actions):
-            if not np.array_equal(game.encode(image),
-                                  game.transform_planes(game.encode(state), symmetry)):
-                raise _fail(game, actions[:played], f"{symmetry.name}: planes differ")
-            if not np.array_equal(game.legal_mask(image),
-                                  game.transform_policy(game.legal_mask(state), symmetry)):
-                raise _fail(game, actions[:played], f"{symmetry.name}: legal moves differ")
+            image = game.transform_state(state, symmetry)
+            _check_image(game, state, image, symmetry, actions[:played])
             state = game.apply(state, action)
-            image = game.apply(image, int(image_of[action]))
-        if game.winner(image) != game.winner(state):
+            if not np.array_equal(game.apply(image, int(image_of[action])),
+                                  game.transform_state(state, symmetry)):
+                raise _fail(game, actions[:played + 1],
+                            f"{symmetry.name}: the move's image does not reach the image")
+        if game.winner(game.transform_state(state, symmetry)) != game.winner(state):
             raise _fail(game, actions, f"{symmetry.name}: the image game ends otherwise")
+
+
+def _check_image(game: Game, state: np.ndarray, image: np.ndarray, symmetry: Symmetry,
+                 actions: list[int]) -> None:
+    if not np.array_equal(game.encode(image), game.transform_planes(game.encode(state), symmetry)):
+        raise _fail(game, actions, f"{symmetry.name}: planes differ")
+    if not np.array_equal(game.legal_mask(image),
+                          game.transform_policy(game.legal_mask(state), symmetry)):
+        raise _fail(game, actions, f"{symmetry.name}: legal moves differ")
 
 
 # ---- the reference ------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """Othello's compiled rules (zeroplay.games.othello6) against OpenSpiel's ``othello`` (8x8),
-against known perft counts, and against the plain-Python reference below (6x6)."""
+against known perft counts, and against the plain-Python reference (6x6,
+zeroplay.games.othello6_reference)."""
 
 from __future__ import annotations
 
@@ -17,63 +18,12 @@ from zeroplay.games.base import (
     TO_MOVE_WON,
     IllegalMoveError,
 )
+from zeroplay.games.othello6_reference import moves as ref_moves
+from zeroplay.games.othello6_reference import perft as ref_perft
+from zeroplay.games.othello6_reference import play as ref_play
+from zeroplay.games.othello6_reference import start as ref_start
 
 GAME = othello.GAME
-
-# ---- an independent reference: a 2D list, the 8 directions walked one cell at a time -------
-STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if (dr, dc) != (0, 0)]
-
-
-def ref_start(size: int) -> list[list[int]]:
-    """0 empty, 1 Black, 2 White; row 0 at the top. White on the main diagonal of the centre."""
-    board = [[0] * size for _ in range(size)]
-    m = size // 2
-    board[m - 1][m - 1] = board[m][m] = 2
-    board[m - 1][m] = board[m][m - 1] = 1
-    return board
-
-
-def ref_flips(board: list[list[int]], player: int, row: int, col: int) -> list[tuple[int, int]]:
-    size = len(board)
-    if board[row][col]:
-        return []
-    flips = []
-    for dr, dc in STEPS:
-        line, r, c = [], row + dr, col + dc
-        while 0 <= r < size and 0 <= c < size and board[r][c] == 3 - player:
-            line.append((r, c))
-            r, c = r + dr, c + dc
-        if line and 0 <= r < size and 0 <= c < size and board[r][c] == player:
-            flips += line
-    return flips
-
-
-def ref_moves(board: list[list[int]], player: int) -> list[int]:
-    size = len(board)
-    return [r * size + c for r in range(size) for c in range(size)
-            if ref_flips(board, player, r, c)]
-
-
-def ref_play(board: list[list[int]], player: int, cell: int) -> list[list[int]]:
-    size = len(board)
-    row, col = divmod(cell, size)
-    child = [list(line) for line in board]
-    for r, c in ref_flips(board, player, row, col):
-        child[r][c] = player
-    child[row][col] = player
-    return child
-
-
-def ref_perft(board: list[list[int]], player: int, depth: int) -> int:
-    if depth == 0:
-        return 1
-    moves = ref_moves(board, player)
-    if not moves:
-        if not ref_moves(board, 3 - player):
-            return 0
-        return ref_perft(board, 3 - player, depth - 1)
-    return sum(ref_perft(ref_play(board, player, m), 3 - player, depth - 1) for m in moves)
-
 
 # ---- helpers reading the compiled state -------------------------------------------------
 def board_of(state: np.ndarray, size: int) -> list[list[int]]:
@@ -340,7 +290,7 @@ def test_play_sequence_names_the_first_bad_move():
     assert bad.value.index == 1
     with pytest.raises(IllegalMoveError) as bad:
         GAME.play_sequence("c2 z9")
-    assert bad.value.index == 1 and "z9" in str(bad.value)
+    assert bad.value.index == 1 and "'z'" in str(bad.value)
 
 
 def test_encode_planes():
@@ -368,5 +318,5 @@ def test_render_shows_the_board_as_openspiel_prints_it():
         "6 . . . . . . 6",
         "  a b c d e f    X 4  O 1",
     ]
-    assert GAME.landing_cell(state, othello.PASS) == -1
-    assert GAME.render(state, last=-1).splitlines()[2] == "2 . . X . . . 2"
+    assert GAME.landing_cell(state, othello.PASS) is None
+    assert GAME.render(state, last=None).splitlines()[2] == "2 . . X . . . 2"

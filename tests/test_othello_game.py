@@ -1,0 +1,80 @@
+"""Othello 6x6 through the front door: the registry, the kit, the interface a game declares,
+its agents and the commands, with no game-specific code in zeroplay/."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from zeroplay.games import get_game
+from zeroplay.games.base import Symmetry
+from zeroplay.games.othello6 import PASS, Othello6
+from zeroplay.games.testing import check_game
+
+GAME = get_game("othello6")
+
+
+def _variant(cls: type = Othello6, **changes) -> Othello6:
+    fields = {f.name: getattr(GAME, f.name) for f in dataclasses.fields(GAME)}
+    fields.update(changes)
+    return cls(**fields)
+
+
+class _NoStateMap(Othello6):
+    def transform_state(self, state, symmetry):
+        return None
+
+
+def test_the_kit_needs_a_state_map_for_symmetries_that_swap_the_starts_colours():
+    # Before Game.transform_state the kit rejected Othello: "rotate90 moves the start position".
+    with pytest.raises(AssertionError, match="rotate90 moves the start position: give "
+                                             r"Game\.transform_state"):
+        check_game(_variant(_NoStateMap), games=5, compiled=False)
+
+
+def test_the_kit_catches_a_colour_swapping_symmetry_with_wrong_moves():
+    symmetries = list(GAME.symmetries)
+    index = [s.name for s in symmetries].index("rotate90")
+    wrong = symmetries[index]
+    actions = wrong.action_source.copy()
+    actions[:-1] = symmetries[[s.name for s in symmetries].index("rotate270")].cell_source
+    symmetries[index] = Symmetry(wrong.name, wrong.cell_source, actions)
+    with pytest.raises(AssertionError,
+                       match=r"rotate90: (legal moves differ|the move.s image does not reach)"):
+        check_game(_variant(symmetries=tuple(symmetries)), games=5, compiled=False)
+
+
+def test_the_kit_catches_a_pass_that_is_no_action():
+    with pytest.raises(AssertionError, match="landing_cell is None exactly for the pass"):
+        check_game(_variant(pass_action=None), games=20, compiled=False)
+
+
+def test_the_interface_it_declares():
+    assert GAME.title == "Othello 6x6" and GAME.pass_action == PASS == 36
+    assert not GAME.has_winning_line
+    state, actions = GAME.play_sequence("c2b2")
+    assert GAME.play_sequence("c2 b2")[1] == actions == [GAME.parse_move("c2"),
+                                                         GAME.parse_move("b2")]
+    assert GAME.format_sequence(actions) == "c2b2"
+    assert GAME.landing_cell(state, PASS) is None
+    assert GAME.stage(GAME.initial_state()) == "opening"
+    assert [GAME.stage_index(n) for n in (12, 13, 19, 20)] == [0, 1, 1, 2]
+    assert set(GAME.run_defaults) >= {"network", "selfplay", "training"}
+
+
+def test_the_perfect_player_answers_endgames_only():
+    from zeroplay.games.othello6_solver import random_position
+
+    player = GAME.perfect_player()
+    assert not player.exhaustive
+    assert player.move_scores(GAME.initial_state(), seconds=5.0) is None  # 32 empties
+    state = random_position(np.random.default_rng(1), 10)
+    scores = player.move_scores(state, seconds=30.0)
+    legal = GAME.legal_actions(state)
+    best = max(scores[a] for a in legal)
+    assert player.describe_score(state, int(best)).startswith(
+        ("a win by", "a draw", "a loss by"))
+    assert player.describe_score(state, 0) == "a draw"
+    assert player.describe_score(state, -1) == "a loss by 1 disc"
