@@ -78,3 +78,19 @@ def test_the_perfect_player_answers_endgames_only():
         ("a win by", "a draw", "a loss by"))
     assert player.describe_score(state, 0) == "a draw"
     assert player.describe_score(state, -1) == "a loss by 1 disc"
+
+
+def test_the_classical_opponent_is_an_agent_the_game_declares():
+    from zeroplay.play.agents import AgentSpecError, make_agent
+
+    agent = make_agent("classical:2", GAME, seed=3)
+    state = GAME.initial_state()
+    assert agent.analyze(state).best in GAME.legal_actions(state)
+    assert make_agent("classical", GAME).name == "classical:1"
+    with pytest.raises(AgentSpecError, match="at least 1 ply"):
+        make_agent("classical:0", GAME)
+    with pytest.raises(AgentSpecError, match="expected classical:N"):
+        make_agent("classical:deep", GAME)
+    # A game that declares no such opponent says so in one line.
+    with pytest.raises(AgentSpecError, match="connect4 ships no NAME:N opponent"):
+        make_agent("classical:2", get_game("connect4"))

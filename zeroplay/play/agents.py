@@ -1,7 +1,8 @@
 """Agents: whatever picks moves. Every command spells them the same way (``--agent``).
 
 Spellings: ``random``; ``mcts:N`` (rollout MCTS, N simulations a move); ``perfect`` (the
-game's perfect player, ``Game.perfect_player``); a checkpoint path. ``make_agent``
+game's perfect player, ``Game.perfect_player``); ``NAME:N`` for a fixed opponent the game
+declares (``Game.opponents``, e.g. Othello's ``classical:4``); a checkpoint path. ``make_agent``
 parses them.
 
 Agents are batch-first: ``act`` chooses moves for several concurrent games (arena, self-play)
@@ -140,6 +141,34 @@ class PerfectAgent(Agent):
 
 
 ILLEGAL_SCORE = -1000  # PerfectAgent.move_scores where a move is illegal
+
+
+class OpponentAgent(Agent):
+    """One of the fixed opponents a game ships (``Game.opponents``): a move function of the
+    state and a seed, drawn afresh each move from the agent's own seed."""
+
+    def __init__(self, game: Game, name: str, move: Callable[[np.ndarray, int], int],
+                 seed: int | None = None):
+        super().__init__(game)
+        self.name = name
+        self.move = move
+        self.rng = np.random.default_rng(seed)
+
+    def analyze(self, state: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> Analysis:
+        return Analysis(best=int(self.move(state, int(self.rng.integers(2**62)))))
+
+
+def opponent_agent(spec: str, game: Game, seed: int | None = None) -> OpponentAgent:
+    """``NAME:N`` (or ``NAME``: N = 1) for an opponent ``game.opponents`` declares."""
+    name, _, strength = spec.partition(":")
+    if not strength.isdigit():
+        raise AgentSpecError(f"bad agent {spec!r}: expected {name}:N with a whole number N")
+    try:
+        move = game.opponents[name](int(strength))
+    except ValueError as error:
+        raise AgentSpecError(f"bad agent {spec!r}: {error}") from None
+    return OpponentAgent(game, spec, move, seed)
 
 
 class SearchAgent(Agent):
@@ -352,7 +381,12 @@ def make_agent(
         # the checkpoint); a bare "mcts" takes --sims, or 1000.
         return rollout_mcts(game, int(count) if count else (simulations or 1000), seed,
                             search)
+    name = spec.partition(":")[0]
+    if name in game.opponents:
+        return opponent_agent(spec if ":" in spec else f"{spec}:1", game, seed)
     from zeroplay.net.checkpoint import shipped_names
 
+    own = "".join(f", {other}:N" for other in game.opponents)
+    ships = f" ({game.name} ships{own[1:]})" if own else f" ({game.name} ships no NAME:N opponent)"
     raise AgentSpecError(f"unknown agent {spec!r} (expected {AGENT_HELP}, or a shipped "
-                         f"network: {', '.join(shipped_names())})")
+                         f"network: {', '.join(shipped_names())}){ships}")

@@ -3,6 +3,7 @@ list them in ``--help`` before numba and torch start."""
 
 AGENT_HELP = (
     "random | mcts:N (rollout MCTS, N simulations a move) | perfect (exact solver) | "
+    "NAME:N (a fixed opponent the game declares, e.g. classical:4) | "
     "a checkpoint file (network + search; --sims 0 for the raw policy)"
 )
 
