@@ -94,3 +94,52 @@ def test_the_classical_opponent_is_an_agent_the_game_declares():
     # A game that declares no such opponent says so in one line.
     with pytest.raises(AgentSpecError, match="connect4 ships no NAME:N opponent"):
         make_agent("classical:2", get_game("connect4"))
+
+
+PASS_POSITION = "e4e5e6c5b5f6c6e3f2e2e1a6b2d5a5f1b3f3d2d6f4a4"  # Black has no move
+
+
+def test_the_web_board_shows_a_6x6_board_with_stones_and_a_pass():
+    from starlette.testclient import TestClient
+
+    from zeroplay.web.app import create_app
+
+    with TestClient(create_app()) as client:
+        games = {g["name"]: g for g in client.get("/api/games").json()["games"]}
+        described = games["othello6"]
+        assert (described["rows"], described["cols"]) == (6, 6)
+        assert described["pass"] == "pass" and described["title"] == "Othello 6x6"
+        start = client.get("/api/position", params={"game": "othello6", "moves": ""}).json()
+        assert sorted(start["board"]).count(1) == 2 and sorted(start["board"]).count(2) == 2
+        stuck = client.get("/api/position",
+                           params={"game": "othello6", "moves": PASS_POSITION}).json()
+        assert [entry["move"] for entry in stuck["legal"]] == ["pass"]
+        passed = client.post("/api/move", json={"game": "othello6", "moves": PASS_POSITION,
+                                                "move": "pass"})
+        assert passed.status_code == 200, passed.text
+        assert passed.json()["to_move"] == 2 and passed.json()["board"] == stuck["board"]
+        assert passed.json()["move_list"][-1] == "pass"
+        page = client.get("/").text
+        assert "static" in page
+
+
+def test_the_commands_take_it_with_no_game_specific_code(tmp_path):
+    import subprocess
+    import sys
+
+    def zeroplay(*arguments: str, stdin: str = "") -> str:
+        result = subprocess.run([sys.executable, "-m", "zeroplay", *arguments], input=stdin,
+                                capture_output=True, text=True, timeout=240)
+        assert result.returncode == 0, result.stderr
+        return result.stdout
+
+    played = zeroplay("play", "--game", "othello6", "--agent", "classical:1", "--no-color",
+                      "--position", PASS_POSITION, stdin="pass\n")
+    assert "engine plays" in played and "X 16  O 10" in played
+    analyzed = zeroplay("analyze", "--game", "othello6", "--agent", "classical:2",
+                        stdin=PASS_POSITION + "\nc2\n").splitlines()
+    assert '"best": "pass"' in analyzed[0] and '"legal": ["b2", "d2", "b4"]' in analyzed[1]
+    arena = zeroplay("arena", "classical:2", "random", "--game", "othello6", "--games", "4")
+    assert "classical:2 vs random, othello6, 4 games" in arena
+    evaluated = zeroplay("eval", "classical:1", "--game", "othello6", "--limit", "40")
+    assert "shipped set othello6_positions.tsv" in evaluated and "end" in evaluated
