@@ -22,7 +22,7 @@ from numba import njit
 
 from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, STATUS, STONES
-from zeroplay.games.othello6 import (
+from zeroplay.games.othello6_board import (
     BOARD_MASK,
     NUM_CELLS,
     PASS,
@@ -32,7 +32,7 @@ from zeroplay.games.othello6 import (
     popcount,
 )
 
-compiled_cache.follow_sources(__file__)  # its kernels inline othello6's move generator
+compiled_cache.follow_sources(__file__)  # its kernels inline the board's
 
 WIN = 10_000
 INFINITY = 1_000_000

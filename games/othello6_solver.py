@@ -5,7 +5,7 @@ both sides: its stones minus the opponent's when the game ends (empty cells coun
 as in the game's rules; the sign is the result: > 0 a win, 0 a draw, < 0 a loss).
 
 The search is a fail-soft negamax with alpha-beta over bitboards (the kernels of
-``zeroplay.games.othello6``) and a transposition table of lower and upper bounds keyed by the
+``zeroplay.games.othello6_board``) and a transposition table of lower and upper bounds keyed by the
 exact position (both bitboards), which also keeps each position's best move to try first.
 With many empty cells moves are ordered fastest-first (fewest replies for the opponent,
 corners before the rest); near the end, where ordering costs more than it saves, corners come
@@ -29,19 +29,22 @@ from numba import njit
 
 from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, STATUS, STONES
-from zeroplay.games.othello6 import (
+from zeroplay.games.othello6_board import (
     BOARD_MASK,
     NUM_ACTIONS,
     NUM_CELLS,
     PASS,
     SIZE,
+    board_apply_action,
+    board_initial_state,
+    board_legal_mask,
     flip_bits,
     move_bits,
     popcount,
     unsigned,
 )
 
-compiled_cache.follow_sources(__file__)  # its kernels inline othello6's move generator
+compiled_cache.follow_sources(__file__)  # its kernels inline the board's
 
 MAX_SCORE = NUM_CELLS  # no disc difference is larger
 INFINITY = MAX_SCORE + 1
@@ -374,14 +377,14 @@ def _bitboards(state: np.ndarray) -> tuple[np.uint64, np.uint64]:
 
 def random_position(rng: np.random.Generator, empties: int) -> np.ndarray:
     """An unfinished position with ``empties`` empty cells from a uniformly random game."""
-    from zeroplay.games.othello6 import GAME
-
+    legal = np.zeros(NUM_ACTIONS, dtype=np.bool_)
     while True:
-        state = GAME.initial_state()
-        while (not GAME.is_terminal(state)
+        state = board_initial_state(SIZE)
+        while (state[STATUS] == ONGOING
                and NUM_CELLS - unsigned(state[OCCUPIED]).bit_count() > empties):
-            state = GAME.apply(state, int(rng.choice(GAME.legal_actions(state))))
-        if not GAME.is_terminal(state):
+            board_legal_mask(state, legal, SIZE)
+            board_apply_action(state, int(rng.choice(np.flatnonzero(legal))), SIZE)
+        if state[STATUS] == ONGOING:
             return state
 
 
