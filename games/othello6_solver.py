@@ -5,7 +5,7 @@ both sides: its stones minus the opponent's when the game ends (empty cells coun
 as in the game's rules; the sign is the result: > 0 a win, 0 a draw, < 0 a loss).
 
 The search is a fail-soft negamax with alpha-beta over bitboards (the kernels of
-``zeroplay.games.othello6``) and a transposition table of lower and upper bounds keyed by the
+``zeroplay.games.othello6_board``) and a transposition table of lower and upper bounds keyed by the
 exact position (both bitboards), which also keeps each position's best move to try first.
 With many empty cells moves are ordered fastest-first (fewest replies for the opponent,
 corners before the rest); near the end, where ordering costs more than it saves, corners come
@@ -27,18 +27,24 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from zeroplay.games import compiled_cache
 from zeroplay.games.base import OCCUPIED, ONGOING, STATUS, STONES
-from zeroplay.games.othello6 import (
+from zeroplay.games.othello6_board import (
     BOARD_MASK,
     NUM_ACTIONS,
     NUM_CELLS,
     PASS,
     SIZE,
+    board_apply_action,
+    board_initial_state,
+    board_legal_mask,
     flip_bits,
     move_bits,
     popcount,
     unsigned,
 )
+
+compiled_cache.follow_sources(__file__)  # its kernels inline the board's
 
 MAX_SCORE = NUM_CELLS  # no disc difference is larger
 INFINITY = MAX_SCORE + 1
@@ -330,6 +336,37 @@ class OthelloSolver:
             if nodes_left <= 0 or (deadline is not None and time.perf_counter() >= deadline):
                 return False
 
+class PerfectOthello:
+    """6x6 Othello's perfect player (``zeroplay.games.base.PerfectPlayer``) for endgames: the
+    solver's disc differences, given ``seconds`` a position with at most ``MAX_EMPTIES``
+    empty cells (beyond, None at once: it would not finish)."""
+
+    exhaustive = False  # the opening is out of reach: agents need a fallback
+    MAX_EMPTIES = 18  # about 1 s here (python -m zeroplay.games.othello6_solver 18)
+
+    def __init__(self) -> None:
+        self._solver: OthelloSolver | None = None  # its 19 MiB table made on first use
+
+    @property
+    def solver(self) -> OthelloSolver:
+        if self._solver is None:
+            self._solver = OthelloSolver()
+        return self._solver
+
+    def move_scores(self, state: np.ndarray, seconds: float) -> np.ndarray | None:
+        if NUM_CELLS - unsigned(state[OCCUPIED]).bit_count() > self.MAX_EMPTIES:
+            return None
+        scores, exact = self.solver.solve(state, seconds=seconds)
+        return scores.astype(np.int64) if exact else None
+
+    def describe_score(self, state: np.ndarray, score: int) -> str:
+        """The result and its final disc difference under perfect play."""
+        if score == 0:
+            return "a draw"
+        discs = f"{abs(score)} disc{'s' if abs(score) != 1 else ''}"
+        return f"a win by {discs}" if score > 0 else f"a loss by {discs}"
+
+
 def _bitboards(state: np.ndarray) -> tuple[np.uint64, np.uint64]:
     """(side to move's stones, opponent's) of an unfinished state."""
     if state[STATUS] != ONGOING:
@@ -340,14 +377,14 @@ def _bitboards(state: np.ndarray) -> tuple[np.uint64, np.uint64]:
 
 def random_position(rng: np.random.Generator, empties: int) -> np.ndarray:
     """An unfinished position with ``empties`` empty cells from a uniformly random game."""
-    from zeroplay.games.othello6 import GAME
-
+    legal = np.zeros(NUM_ACTIONS, dtype=np.bool_)
     while True:
-        state = GAME.initial_state()
-        while (not GAME.is_terminal(state)
+        state = board_initial_state(SIZE)
+        while (state[STATUS] == ONGOING
                and NUM_CELLS - unsigned(state[OCCUPIED]).bit_count() > empties):
-            state = GAME.apply(state, int(rng.choice(GAME.legal_actions(state))))
-        if not GAME.is_terminal(state):
+            board_legal_mask(state, legal, SIZE)
+            board_apply_action(state, int(rng.choice(np.flatnonzero(legal))), SIZE)
+        if state[STATUS] == ONGOING:
             return state
 
 
