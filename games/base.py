@@ -301,7 +301,8 @@ class Game:
 
     def split_moves(self, text: str) -> list[str]:
         """A move sequence's moves, e.g. ``"4453"`` -> ``["4", "4", "5", "3"]``: the longest
-        move name at each point, spaces and commas between moves skipped. ``IllegalMoveError``
+        move name at each point, in either case ("C2" is c2, unless a game has names that
+        differ only by case), spaces and commas between moves skipped. ``IllegalMoveError``
         (with the move's index and the character there) where no move name fits."""
         return [name for _, name in self._split(text)]
 
@@ -309,17 +310,24 @@ class Game:
         # A generator, so that play_sequence reports an illegal move before a later typo.
         names = sorted(set(self.move_names()), key=len, reverse=True)
         text = text.strip()
+        # Case does not matter ("C2" is c2) unless two move names differ only by case.
+        by_lower = {name.lower(): name for name in names}
+        ignore_case = len(by_lower) == len(names) and len(text.lower()) == len(text)
+        if ignore_case:
+            names, matched = list(by_lower), text.lower()
+        else:
+            by_lower, matched = {name: name for name in names}, text
         index = position = 0
         while position < len(text):
             if text[position] in MOVE_SEPARATORS:
                 position += 1
                 continue
-            found = next((name for name in names if text.startswith(name, position)), None)
+            found = next((name for name in names if matched.startswith(name, position)), None)
             if found is None:
                 bad = text[position]
                 raise IllegalMoveError(f"move {index + 1} ({bad!r}): not a move, expected "
                                        f"{self.move_help}", index, bad)
-            yield index, found
+            yield index, by_lower[found]
             index += 1
             position += len(found)
 

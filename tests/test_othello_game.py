@@ -58,6 +58,8 @@ def test_the_interface_it_declares():
     assert GAME.play_sequence("c2 b2")[1] == actions == [GAME.parse_move("c2"),
                                                          GAME.parse_move("b2")]
     assert GAME.format_sequence(actions) == "c2b2"
+    assert GAME.play_sequence("C2B2")[1] == actions  # as parse_move, either case
+    assert GAME.split_moves("C2 Pass") == ["c2", "pass"]
     assert GAME.landing_cell(state, PASS) is None
     assert GAME.stage(GAME.initial_state()) == "opening"
     assert [GAME.stage_index(n) for n in (12, 13, 19, 20)] == [0, 1, 1, 2]
