@@ -3,7 +3,7 @@ by default (``zeroplay/data/othello6_positions.tsv``).
 
 Each position comes from one seeded game: ``--random-moves`` uniformly random moves, then the
 classical opponent (``classical:--depth``) for both sides; one position with 10 to 16 empty
-cells is drawn from it (all in the "end" stage, where the solver is exact). Positions seen
+cells is drawn from it (all in the "end" stage, where the solver is exact). Boards seen
 before, and those where no move loses the best outcome (nothing to get wrong), are skipped.
 Each kept position is labelled by the endgame solver (``zeroplay.games.othello6_solver``):
 every legal move's exact final disc difference for the side to move. The file has eval's TSV
@@ -11,6 +11,14 @@ format (``moves score scores best_outcome``; ``x`` marks illegal moves, the pass
 where a placement is legal).
 
     python benchmarks/make_othello6_positions.py [--positions 300] [--seed 0]
+        [--random-moves 6] [--depth 2] [--out FILE] [--exclude FILE ...]
+
+``--exclude`` leaves out the positions of other label files, so that a second set (the
+certification set, ``zeroplay/data/othello6_certify/``) shares none with the first:
+
+    python benchmarks/make_othello6_positions.py --positions 600 --seed 1 --random-moves 8 \
+        --depth 3 --exclude zeroplay/data/othello6_positions.tsv \
+        --out zeroplay/data/othello6_certify/othello6_certify.tsv
 """
 
 from __future__ import annotations
@@ -47,6 +55,11 @@ def one_game(rng: np.random.Generator, random_moves: int, depth: int) -> list[in
     return actions
 
 
+def board_key(moves: str) -> bytes:
+    """The position a move sequence reaches, as bytes (its board and side to move)."""
+    return GAME.play_sequence(moves)[0].tobytes()
+
+
 def label_row(solver: OthelloSolver, actions: list[int]) -> str | None:
     """The position's TSV row, or None where no move loses the best outcome."""
     state, _ = GAME.play_sequence(GAME.format_sequence(actions))
@@ -69,11 +82,15 @@ def main() -> None:
     parser.add_argument("--random-moves", type=int, default=6)
     parser.add_argument("--depth", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--exclude", type=Path, nargs="*", default=[],
+                        help="label files whose positions the new set leaves out")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     solver = OthelloSolver(table_bits=22)
     rows: list[str] = []
-    seen: set[str] = set()
+    # Positions by their board (a position reached by two move orders counts once).
+    seen = {board_key(line.split("\t")[0]) for path in args.exclude
+            for line in path.read_text().splitlines()[1:]}
     started, games = time.perf_counter(), 0
     while len(rows) < args.positions:
         actions = one_game(rng, args.random_moves, args.depth)
@@ -86,7 +103,7 @@ def main() -> None:
         if not plies:
             continue
         prefix = actions[:int(rng.choice(plies))]
-        key = GAME.format_sequence(prefix)
+        key = board_key(GAME.format_sequence(prefix))
         if key in seen:
             continue
         seen.add(key)

@@ -34,6 +34,7 @@ from zeroplay.games.base import (
     Game,
     IllegalMoveError,
     PerfectPlayer,
+    PositionRange,
     Reference,
     Rules,
     Symmetry,
@@ -209,6 +210,16 @@ def _classical(depth: int) -> Callable[[np.ndarray, int], int]:
     return lambda state, seed: int(classical_move(state, depth, seed))
 
 
+# A second late-game set for certifying: other seeds, openings and depth than the default
+# set, and none of its positions (benchmarks/make_othello6_positions.py --exclude).
+POSITION_RANGES = {
+    "certify": PositionRange("the shipped certification set: 600 mistake-possible positions "
+                             "with 10-16 empties from classical:3 games after 8 random moves, "
+                             "none in the default set, labelled by the endgame solver",
+                             {"othello6_certify": (0, None)}, "othello6_certify"),
+}
+
+
 def make_game(game_id: int = GAME_ID) -> Othello6:
     """The 6x6 game's description for the registry."""
     return Othello6(
@@ -236,6 +247,7 @@ def make_game(game_id: int = GAME_ID) -> Othello6:
         reference=_reference,
         # Late-game positions labelled by the solver (benchmarks/make_othello6_positions.py).
         default_positions="othello6_positions.tsv",
+        position_ranges=POSITION_RANGES,
         opponents={"classical": _classical},
         openspiel_name=None,
     )
