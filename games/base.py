@@ -83,6 +83,16 @@ class Rules:
 
 
 @dataclass(frozen=True)
+class Appearance:
+    """How a board shows the game (the web page): each player's name and stone colour, and
+    the squares' colour of a game played on cells (CSS colours)."""
+
+    player_names: tuple[str, str] = ("Red", "Yellow")
+    stone_colours: tuple[str, str] = ("#d33", "#e8c21c")
+    square_colour: str = "#fff"
+
+
+@dataclass(frozen=True)
 class AgentDefaults:
     """How agents play the game unless told otherwise."""
 
@@ -189,6 +199,7 @@ class Game:
     # (sections and keys of ``zeroplay.learn.config.RunConfig``; the rest keep its defaults).
     run_defaults: Mapping[str, Any] = field(repr=False, default_factory=dict)
     agent_defaults: AgentDefaults = field(repr=False, default_factory=AgentDefaults)
+    appearance: Appearance = field(repr=False, default_factory=Appearance)
     title: str = ""  # the name in prose ("Connect Four"); empty: ``name``
     move_help: str = ""  # what a move is, for help and errors; empty: "a move number 1-N"
     example_moves: str = ""  # a short move sequence for help texts; empty: the first two

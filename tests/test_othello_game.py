@@ -111,6 +111,8 @@ def test_the_web_board_shows_a_6x6_board_with_stones_and_a_pass():
         described = games["othello6"]
         assert (described["rows"], described["cols"]) == (6, 6)
         assert described["pass"] == "pass" and described["title"] == "Othello 6x6"
+        assert described["players"] == ["Black", "White"]  # the page's names, not Red/Yellow
+        assert games["connect4"]["players"] == ["Red", "Yellow"]
         start = client.get("/api/position", params={"game": "othello6", "moves": ""}).json()
         assert sorted(start["board"]).count(1) == 2 and sorted(start["board"]).count(2) == 2
         stuck = client.get("/api/position",

@@ -8,6 +8,7 @@ play and analysis views there (the docs' images: docs/images/web_*.png).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -225,3 +226,39 @@ def test_browser_opens_a_run_sees_its_plots_update_and_plays_a_checkpoint(server
                            timeout=WAIT_MS)
     analysed(page, "")
     assert "best.pt" in page.locator("#agent-name").inner_text()
+
+
+def test_browser_plays_othello_to_the_end_with_flips_and_passes(server, page):
+    # Always the first legal cell (the pass button when passing is the only move) against
+    # rollout MCTS; each time it is our move the drawn stones are the server's board.
+    page.goto(f"{server}/?game=othello6&agent=mcts&sims=10")
+    page.uncheck("#analyse")
+    drawn = ("[...document.querySelectorAll('#board g[data-cell]')].map(g => {"
+             " const stone = g.querySelector('circle[data-owner]');"
+             " return stone ? Number(stone.dataset.owner) : 0; })")
+    boards, passes = [], 0
+    for _ in range(40):
+        page.wait_for_function("['your move', 'game over'].includes("
+                               "document.getElementById('status').textContent)",
+                               timeout=WAIT_MS)
+        position = page.evaluate("window.zeroplayPosition()")
+        assert page.evaluate(drawn) == position["board"]
+        boards.append(position["board"])
+        if position["terminal"]:
+            break
+        cells = [entry["cell"] for entry in position["legal"] if entry["cell"] is not None]
+        if cells:
+            page.click(f"#board g[data-cell='{min(cells)}']")
+        else:
+            assert page.locator("#pass").is_visible()
+            page.click("#pass")
+            passes += 1
+        moves = json.dumps(position["moves"])
+        page.wait_for_function(f"window.zeroplayPosition().moves !== {moves}", timeout=WAIT_MS)
+    result = page.locator("#result").inner_text()
+    assert any(text in result for text in ("Black (player 1) wins", "White (player 2) wins",
+                                           "Draw")), result
+    # Stones change colour between our turns: the page draws flips, not only placements.
+    assert any(a and b and a != b for before, after in itertools.pairwise(boards)
+               for a, b in zip(before, after, strict=True))
+    screenshot(page, "web_othello6.png")

@@ -89,6 +89,9 @@ def describe_game(game: Game) -> dict:
         "input": "column" if drops else "cell",
         "max_moves": game.max_game_length,
         "solver": solvers.has_solver(game),
+        "players": list(game.appearance.player_names),
+        "stone_colours": list(game.appearance.stone_colours),
+        "square_colour": game.appearance.square_colour,
     }
 
 

@@ -219,7 +219,8 @@ function clickCell(cell) {
 }
 
 function showResult(position) {
-  const names = { 1: "Red (player 1)", 2: "Yellow (player 2)" };
+  const players = state.games[state.game].players;
+  const names = { 1: `${players[0]} (player 1)`, 2: `${players[1]} (player 2)` };
   let text = "";
   if (position.terminal) {
     text = position.winner === 0 ? "Draw" : `${names[position.winner]} wins`;
@@ -233,6 +234,10 @@ function showResult(position) {
 function drawBoard(position, analysis, solved) {
   const game = state.games[state.game];
   const svg = $("board");
+  const look = document.documentElement.style; // the game's colours (Game.appearance)
+  look.setProperty("--p1", game.stone_colours[0]);
+  look.setProperty("--p2", game.stone_colours[1]);
+  look.setProperty("--square", game.square_colour);
   const top = game.input === "column" ? 24 : 0; // a row for the columns' solver scores
   const width = game.cols * CELL, height = game.rows * CELL + top;
   svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
