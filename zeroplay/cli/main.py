@@ -157,15 +157,17 @@ def _port(text: str) -> int:
 EVAL_DESCRIPTION = (
     "Measure AGENT's mistake rate against perfect play: its move in every labelled position, "
     "and how often that move loses the best game-theoretic outcome (win > draw > loss; a "
-    "slower win or a faster loss is not a mistake). Positions: tic-tac-toe's 4,520 reachable "
-    "non-terminal positions (exact minimax); Connect Four: label files in the TSV format of "
-    "Pascal Pons' test-set labels (--positions; default: the set shipped in "
-    "zeroplay/data/connect4_positions.tsv). Two denominators, both reported: 'of all "
-    "positions' counts every position, also those where no move can be a mistake "
-    "(AlphaZero.jl's benchmark); 'of mistake-possible' counts only positions where some legal "
-    "move loses the outcome (stricter, higher). Intervals: Wilson 95%. Stages by moves "
-    "already played: Connect Four opening <= 14, middle 15-28, end > 28 (Pons' L1/L2/L3); "
-    "tic-tac-toe 0-2, 3-5, 6-8."
+    "slower win or a faster loss is not a mistake). Positions (--positions FILE to give "
+    "others): tic-tac-toe's 4,520 reachable non-terminal positions (exact minimax); Connect "
+    "Four: label files in the TSV format of Pascal Pons' test-set labels (default: the set "
+    "shipped in zeroplay/data/connect4_positions.tsv); Othello 6x6: 300 late-game positions "
+    "(10-16 empty cells) labelled by the endgame solver (zeroplay/data/"
+    "othello6_positions.tsv). Two denominators, both reported: 'of all positions' counts "
+    "every position, also those where no move can be a mistake (AlphaZero.jl's benchmark); "
+    "'of mistake-possible' counts only positions where some legal move loses the outcome "
+    "(stricter, higher). Intervals: Wilson 95%. Stages by stones on the board: Connect Four "
+    "opening <= 14, middle 15-28, end > 28 (Pons' L1/L2/L3); tic-tac-toe 0-2, 3-5, 6-8; "
+    "Othello 6x6 opening <= 12, middle 13-19, end >= 20 (16 empty cells or fewer)."
 )
 
 
@@ -179,12 +181,14 @@ def _add_position_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip", type=_non_negative, default=0, metavar="N",
                         help="leave out the first N positions of each file (before --limit)")
     parser.add_argument("--range", default=None, metavar="NAME",
-                        help="a named set of Connect Four mistake-possible positions: "
-                        "'certify' (shipped: 200 fresh positions in each of Pons' six "
-                        "categories, which no tuning has seen), or, with --positions naming "
-                        "Pons' labels folder, 'tune' (his first 200 of each set, which "
-                        "recipes were chosen by) or 'unseen-pons' (his End-Easy and "
-                        "Begin-Easy positions 201-400); not with --skip or --limit")
+                        help="a named set of mistake-possible positions the game declares; "
+                        "not with --skip or --limit. Connect Four: 'certify' (shipped: 200 "
+                        "fresh positions in each of Pons' six categories, which no tuning "
+                        "has seen), or, with --positions naming Pons' labels folder, 'tune' "
+                        "(his first 200 of each set, which recipes were chosen by) or "
+                        "'unseen-pons' (his End-Easy and Begin-Easy positions 201-400). "
+                        "Othello 6x6: 'certify' (shipped: 600 late-game positions, none in "
+                        "the default set)")
     _add_sims(parser)
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
