@@ -22,7 +22,7 @@ from dataclasses import replace
 import torch
 
 from zeroplay.evaluate.records import make_record, write_record
-from zeroplay.pg.cartpole import CartPoleConfig, train_cartpole
+from zeroplay.pg.cartpole import cartpole_config, train_cartpole
 from zeroplay.util.errors import UserError
 
 
@@ -46,13 +46,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5, help="seeds per baseline (default 5)")
     parser.add_argument("--episodes", type=int, default=1000,
                         help="give up after this many episodes (default 1000)")
-    parser.add_argument("--learning-rate", type=float, default=CartPoleConfig.learning_rate)
+    parser.add_argument("--learning-rate", type=float, default=cartpole_config({}).learning_rate)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--record", default=None, help="append a record to this file")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    base = CartPoleConfig(episodes=args.episodes, stop_at_target=True,
-                          learning_rate=args.learning_rate)
+    base = replace(cartpole_config({}), episodes=args.episodes, stop_at_target=True,
+                   learning_rate=args.learning_rate)
     results: dict[str, list] = {}
     started = time.perf_counter()
     for baseline in ("none", "value"):

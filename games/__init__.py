@@ -1,8 +1,9 @@
 """Games: each owns everything about itself. A game is one module exposing its compiled
 rules and a ``GAME`` (a ``Game`` of ``games/base.py`` declaring its notation, display,
 stages, perfect player, position sets, agent defaults and conformance reference), with its
-training recipe beside it (``games/<name>.toml``); the modules are listed in
-``games/registry.py``. ``games/testing.py`` is the conformance kit every game passes.
+training recipes beside it (``games/<name>.toml``; ``zeroplay pg``'s ``games/<name>.pg.toml``);
+the modules are listed in ``games/registry.py``. ``games/testing.py`` is the conformance kit
+every game passes.
 
 The game modules (and numba) load on first use of ``GAMES``, ``get_game`` or a game's name
 here, so that ``zeroplay.games.registry`` can be read without them.

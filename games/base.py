@@ -198,6 +198,10 @@ class Game:
     # The run configuration a ``zeroplay selfplay`` starts from, as TOML-shaped data
     # (sections and keys of ``zeroplay.learn.config.RunConfig``; the rest keep its defaults).
     run_defaults: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    # The file of its ``zeroplay pg`` recipes (``games/<name>.pg.toml``: a table per method, of
+    # ``zeroplay.pg.config.PGConfig``'s keys and sections), read by ``zeroplay.pg.config``;
+    # None or no such file: every method at ``PGConfig``'s defaults.
+    pg_recipes: Path | None = field(repr=False, default=None)
     agent_defaults: AgentDefaults = field(repr=False, default_factory=AgentDefaults)
     appearance: Appearance = field(repr=False, default_factory=Appearance)
     title: str = ""  # the name in prose ("Connect Four"); empty: ``name``

@@ -210,6 +210,7 @@ CONNECT4 = GAME = ConnectFour(
     rules=Rules(legal_mask, is_legal, apply_action, encode),
     # The configuration ``zeroplay selfplay --game connect4`` starts from.
     run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
+    pg_recipes=Path(__file__).with_suffix(".pg.toml"),
     # 800 simulations and half the leaf value from playouts: README, "Shipped checkpoints".
     agent_defaults=AgentDefaults(simulations=800, rollout_weight=0.5, opening_moves=2),
     title="Connect Four",

@@ -236,6 +236,7 @@ def make_game(game_id: int = GAME_ID) -> Othello6:
         symmetries=_symmetries(),
         rules=Rules(legal_mask, is_legal, apply_action, encode),
         run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
+        pg_recipes=Path(__file__).with_suffix(".pg.toml"),
         agent_defaults=AgentDefaults(simulations=200, opening_moves=2),
         title="Othello 6x6",
         appearance=Appearance(("Black", "White"), ("#1d1d1d", "#f7f7f7"), "#2e7d4f"),

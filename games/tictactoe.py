@@ -162,6 +162,7 @@ TICTACTOE = GAME = TicTacToe(
     # The configuration ``zeroplay selfplay --game tictactoe`` starts from; it reaches
     # perfect play in about 2 minutes on a 2-core CPU.
     run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
+    pg_recipes=Path(__file__).with_suffix(".pg.toml"),
     agent_defaults=AgentDefaults(simulations=200, rollout_weight=0.0, opening_moves=0),
     title="tic-tac-toe",
     move_help="a cell number 1-9 (rows from the top, left to right)",

@@ -40,8 +40,11 @@ def installed(tmp_path_factory) -> Path:
             if "__pycache__" not in module.parts:
                 inside = module.relative_to(ROOT / folder).as_posix()
                 assert f"{installed_as}/{inside}" in names, inside
-    for recipe in (ROOT / "games").glob("*.toml"):  # each game's training recipe
+    for recipe in (ROOT / "games").glob("*.toml"):  # each game's training recipes
         assert f"zeroplay/games/{recipe.name}" in names, recipe.name
+    assert any(name.endswith(".pg.toml") for name in names)  # the policy-gradient ones
+    for recipe in (ROOT / "zeroplay" / "pg").glob("*.toml"):  # CartPole's
+        assert f"zeroplay/pg/{recipe.name}" in names, recipe.name
     assert {name.split("/")[0] for name in names} == {
         "zeroplay", "zeroplay-0.1.0.dist-info"}
     site = work / "site"

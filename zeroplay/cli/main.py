@@ -315,7 +315,9 @@ def _add_pg(commands) -> None:
             "config.toml, metrics.jsonl, the checkpoints (best.pt: the one to use, e.g. "
             "'zeroplay eval DIR/best.pt --sims 0') and state.json; the same command resumes, "
             "Ctrl-C stops at a consistent state. --env cartpole: REINFORCE on Gymnasium's "
-            "CartPole-v1 (pip install 'zeroplay[pg]'). Settings: config.toml's keys, e.g. "
+            "CartPole-v1 (pip install 'zeroplay[pg]'). A new run starts from the method's "
+            "recipe for the game (games/<name>.pg.toml, zeroplay/pg/cartpole.toml; the table "
+            "in docs/PG.md); settings override it: config.toml's keys, e.g. "
             "--set update.entropy_beta=0.02 --set ppo.epsilon=0.1 (README: 'zeroplay pg')."
         ),
     )

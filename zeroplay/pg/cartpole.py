@@ -20,7 +20,7 @@ import torch
 from torch import nn
 
 from zeroplay.pg import losses
-from zeroplay.pg.config import BASELINES, PGConfigError, typed
+from zeroplay.pg.config import BASELINES, PGConfigError, read_recipes, typed
 from zeroplay.util.errors import UserError
 from zeroplay.util.settings import SettingError, check_ranges, setting
 
@@ -50,11 +50,21 @@ class CartPoleConfig:
                                 f"{', '.join(BASELINES)}")
 
 
+# CartPole's recipes (a table per method; only reinforce runs here), beside this module.
+RECIPES = Path(__file__).with_suffix(".toml")
+
+
+def recipe(algo: str = "reinforce") -> dict:
+    """``algo``'s settings in ``RECIPES``, type-checked (a bad one: a ``PGConfigError`` line
+    naming the file, the method and the key)."""
+    return typed(CartPoleConfig, read_recipes(RECIPES).get(algo, {}), f"{RECIPES} [{algo}]")
+
+
 def cartpole_config(settings: dict) -> CartPoleConfig:
-    """A configuration from flat settings (``--set learning_rate=0.005``), checked."""
+    """The recipe under flat settings (``--set learning_rate=0.005``), checked."""
     settings = {k: v for k, v in settings.items() if k not in ("algo", "game", "env")}
     changes = typed(CartPoleConfig, settings, "cartpole")
-    config = CartPoleConfig(**changes)
+    config = CartPoleConfig(**{**recipe(), **changes})
     try:
         check_ranges(config, "cartpole: ")
     except SettingError as error:

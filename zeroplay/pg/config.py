@@ -7,7 +7,6 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 from zeroplay.learn import settings_file
 from zeroplay.net.network import NetworkConfig
@@ -120,23 +119,47 @@ SECTIONS: dict[str, type] = {"network": NetworkConfig, "update": UpdateConfig,
                              "evaluation": EvaluationConfig, "a3c": A3CConfig,
                              "alphago": AlphaGoConfig}
 
-# Each algorithm's defaults for tic-tac-toe (README: "zeroplay pg", the tuning history).
-ALGORITHM_DEFAULTS: dict[str, dict[str, Any]] = {
-    "reinforce": {"iterations": 9000, "update": {"games_per_update": 32},
-                  "evaluation": {"every": 100}},
-    "a2c": {"iterations": 5000, "update": {"learning_rate": 1e-2}, "evaluation": {"every": 50}},
-    "a3c": {"iterations": 5000, "update": {"learning_rate": 1e-2}, "evaluation": {"every": 50}},
-    "ppo": {"iterations": 600},
-    "trpo": {"iterations": 400},
-    "alphago": {"update": {"games_per_update": 32}},
-}
+def read_recipes(path: Path | None) -> dict[str, dict]:
+    """A recipe file's tables, by method (``games/<name>.pg.toml``, CartPole's
+    ``zeroplay/pg/cartpole.toml``): ``{}`` without a file; a ``PGConfigError`` naming the file
+    if it is not TOML or has a table for no method."""
+    if path is None or not Path(path).is_file():
+        return {}
+    data = settings_file.parse_toml(settings_file.read_text(path, PGConfigError),
+                                    PGConfigError, str(path))
+    for name, table in data.items():
+        if name not in ALGORITHMS:
+            raise PGConfigError(f"{path}: unknown method [{name}] (expected one of "
+                                f"{', '.join(ALGORITHMS)})")
+        if not isinstance(table, dict):
+            raise PGConfigError(f"{path}: {name} must be a table ([{name}])")
+    return data
+
+
+def recipe_config(algo: str, game: str, recipes: dict[str, dict], where: str) -> PGConfig:
+    """``PGConfig``'s defaults under ``recipes[algo]`` (none: the defaults), type- and
+    range-checked; a bad value is one ``PGConfigError`` line naming ``where`` (the file),
+    the method and the key."""
+    try:
+        return validate(apply_settings(PGConfig(algo=algo, game=game), recipes.get(algo, {}),
+                                       "the table"))
+    except PGConfigError as error:
+        raise PGConfigError(f"{where} [{algo}]: {str(error).removeprefix('the table: ')}"
+                            ) from None
 
 
 def default_config(algo: str, game: str) -> PGConfig:
-    """The committed defaults for ``algo`` on ``game``."""
+    """The committed defaults for ``algo`` on ``game``: its table in the game's recipe file
+    (``Game.pg_recipes``), over ``PGConfig``'s defaults."""
     if algo not in ALGORITHMS:
         raise PGConfigError(f"algo {algo!r}: expected one of {', '.join(ALGORITHMS)}")
-    return apply_settings(PGConfig(algo=algo, game=game), ALGORITHM_DEFAULTS[algo], "defaults")
+    from zeroplay.games import get_game
+
+    try:
+        path = get_game(game).pg_recipes
+    except ValueError as error:
+        raise PGConfigError(str(error)) from None
+    return recipe_config(algo, game, read_recipes(path), str(path))
 
 
 def typed(cls: type, data: dict, where: str) -> dict:
