@@ -206,21 +206,27 @@ def _add_eval(commands) -> None:
 
 def _add_report(commands) -> None:
     report = commands.add_parser(
-        "report", help="PNG plots of a run folder, or mistake rates of checkpoints",
+        "report", help="PNG plots of a run folder, pg runs' learning curves side by side, "
+        "or mistake rates of checkpoints",
         description=(
-            "With a run folder (zeroplay selfplay --run DIR): PNG plots of its metrics.jsonl "
-            "(strength against wall time, losses, entropies, self-play throughput, "
-            "promotions), written into DIR/report unless --out says otherwise. With "
-            "checkpoint files and --game: zeroplay eval on each (same options), a table and a "
-            "plot of mistake rate by stage with 95% intervals. Needs matplotlib (pip "
-            "install 'zeroplay[report]')."
+            "With a run folder (zeroplay selfplay or zeroplay pg --run DIR): PNG plots of its "
+            "metrics.jsonl (strength against wall time, losses, entropies, self-play "
+            "throughput, promotions), written into DIR/report unless --out says otherwise. "
+            "With several zeroplay pg run folders of one game: their learning curves on one "
+            "figure per x-axis, one line per run labelled by its method (and seed where "
+            "methods repeat): the raw policy's optimal-move rate against games played and "
+            "against wall time (board games), or the mean return of the last 100 episodes "
+            "against environment steps and wall time (CartPole), into ./report unless --out "
+            "says otherwise. With checkpoint files and --game: zeroplay eval on each (same "
+            "options), a table and a plot of mistake rate by stage with 95% intervals. "
+            "Needs matplotlib (pip install 'zeroplay[report]')."
         ),
     )
     report.add_argument("paths", nargs="+", metavar="RUN|CHECKPOINT",
-                        help="one run folder, or checkpoint files")
+                        help="one run folder, several pg run folders, or checkpoint files")
     report.add_argument("--out", metavar="DIR", default=None,
                         help="where the PNGs go (default: RUN/report, or ./report for "
-                        "checkpoints)")
+                        "several runs or checkpoints)")
     _add_game(report, required=False)
     _add_position_options(report)
 

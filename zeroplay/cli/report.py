@@ -1,5 +1,6 @@
-"""``zeroplay report RUN`` (plots of a run folder) or ``zeroplay report A.pt B.pt --game G``
-(mistake rates of checkpoints, by stage)."""
+"""``zeroplay report RUN`` (plots of a run folder), ``zeroplay report RUN RUN ...`` (pg runs'
+learning curves side by side) or ``zeroplay report A.pt B.pt --game G`` (mistake rates of
+checkpoints, by stage)."""
 
 from __future__ import annotations
 
@@ -29,9 +30,19 @@ def run(args: argparse.Namespace) -> int:
         for line in skipped:
             print(f"skipped {line}")
         return 0
+    if len(paths) > 1 and all(path.is_dir() for path in paths):
+        from zeroplay.evaluate.curves import report_curves
+
+        written, skipped = report_curves(paths, args.out)  # pg runs' curves side by side
+        for path in written:
+            print(path)
+        for line in skipped:
+            print(f"left out {line}")
+        return 0
     for path in paths:
         if path.is_dir():
-            raise UserError(f"{path}: a folder; give one run folder alone, or checkpoint files")
+            raise UserError(f"{path}: a folder; give one run folder alone, several zeroplay pg "
+                            "run folders, or checkpoint files")
     from zeroplay.net.checkpoint import CheckpointError, resolve_checkpoint, shipped_names
 
     # Files, or shipped networks' names (e.g. tictactoe), each labelled by its file's name.

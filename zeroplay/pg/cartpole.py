@@ -91,6 +91,7 @@ def mlp(inputs: int, hidden: int, outputs: int) -> nn.Module:
 @dataclass
 class CartPoleResult:
     lengths: list[int] = field(default_factory=list)  # steps balanced, per episode
+    elapsed: list[float] = field(default_factory=list)  # seconds from the start, per episode
     seconds: float = 0.0
 
     @property
@@ -149,6 +150,7 @@ def train_cartpole(config: CartPoleConfig, on_episode=None) -> tuple[CartPoleRes
         loss.backward()
         policy_optimizer.step()
         result.lengths.append(len(rewards))
+        result.elapsed.append(time.perf_counter() - started)
         if on_episode:
             on_episode(episode + 1, len(rewards))
         if config.stop_at_target and len(rewards) >= TARGET_STEPS:
@@ -188,9 +190,11 @@ def run_cartpole_command(args: argparse.Namespace, settings: dict) -> int:
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "config.json").write_text(json.dumps(asdict(config), indent=1) + "\n")
+        # One line an episode: its steps (its return: 1 a step) and the wall time at its
+        # end, which zeroplay report draws the learning curves against.
         (folder / "metrics.jsonl").write_text("".join(
-            json.dumps({"episode": i + 1, "length": n}) + "\n"
-            for i, n in enumerate(result.lengths)))
+            json.dumps({"episode": i + 1, "length": n, "elapsed": round(t, 3)}) + "\n"
+            for i, (n, t) in enumerate(zip(result.lengths, result.elapsed, strict=True))))
         (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
         torch.save(policy.state_dict(), folder / "policy.pt")
     if not args.quiet:
