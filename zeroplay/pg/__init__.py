@@ -6,5 +6,6 @@ Modules: ``config`` (the settings), ``losses`` (losses and estimators, network-f
 ``rollouts`` (self-play against the pool of past selves), ``algorithms`` (one update of
 each method), ``evaluation`` (the raw policy against fixed opponents), ``run`` (the run
 folder), ``a3c`` (asynchronous actor processes), ``alphago`` (the value-network stage),
-``cartpole`` (REINFORCE on CartPole-v1).
+``cartpole`` (REINFORCE on CartPole-v1, its recipe in ``cartpole.toml``; the board games'
+recipes are theirs, ``games/<name>.pg.toml``).
 """
