@@ -103,6 +103,17 @@ def test_lowest_move_agent_matches_an_independent_minimax():
     assert result.overall.mistakes == sum(expected) > 20
 
 
+def test_tictactoe_outcomes_match_an_independent_minimax():
+    positions = solved_positions(TICTACTOE)
+    subset = positions.take(np.arange(0, len(positions), 23))  # 197 positions, all stages
+    expected = []
+    for moves in subset.moves:
+        state = rules.from_notation("tictactoe", moves)
+        expected.append(reference_value(rules.board_key(state), state.player))
+    assert subset.outcomes.tolist() == expected
+    assert set(expected) == {-1, 0, 1}
+
+
 def test_stages_sum_to_overall_and_intervals_contain_rates():
     result = evaluate_agent(make_agent("random", TICTACTOE, seed=3), solved_positions(TICTACTOE))
     stages = result.stages
@@ -152,6 +163,7 @@ def test_tsv_reader_and_the_mistake_criterion(tmp_path):
     assert positions.mistake_possible.tolist() == [True, False, False, True]
     assert positions.legal[1].tolist() == [False] + [True] * 6
     assert positions.keeps[0].tolist() == [False, False, True, True, True, False, False]
+    assert positions.outcomes.tolist() == [1, 0, -1, 1]  # the sign of each row's score
     assert positions.set_names == ("tiny",)
     assert positions.stages.tolist() == [0, 0, 0, 0]
     result = evaluate_agent(LowestMoveAgent(CONNECT4), positions)
@@ -184,6 +196,8 @@ def test_several_files_and_folders_keep_their_sets(tmp_path):
     (["4\t2\t-1,0,2,1,2,0\t345"], 2, "7 comma-separated"),
     (["4\t2\t-1,0,2,1,2,0,w\t345"], 2, "whole numbers"),
     (["4\t2\t-1,0,2,1,2,0,-3\t389"], 2, "not a legal move"),
+    ([TINY_ROWS[0], "44\t0\t-5,-6,-9,-7,-9,-6,-5\t1234567"], 3, "score '0' does not match"),
+    (["4\tw\t-1,0,2,1,2,0,-3\t345"], 2, "score 'w': expected a whole number"),
 ])
 def test_bad_rows_name_their_line(tmp_path, rows, line, words):
     path = tiny_tsv(tmp_path, rows)

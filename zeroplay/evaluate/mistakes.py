@@ -65,17 +65,19 @@ def stage_description(game: Game) -> str:
 
 @dataclass(frozen=True)
 class PositionSet:
-    """Labelled positions: for each, its state, legal moves and outcome-keeping moves.
+    """Labelled positions: for each, its state, legal moves, outcome-keeping moves and outcome.
 
     ``keeps[i, a]`` is true when move ``a`` keeps the best game-theoretic outcome of position
-    ``i`` (always a non-empty subset of ``legal[i]``). ``set_index[i]`` names the position's
-    source in ``set_names`` (one per label file)."""
+    ``i`` (always a non-empty subset of ``legal[i]``); ``outcomes[i]`` is that outcome for the
+    side to move (1 won, 0 drawn, -1 lost: the sign of the position's exact score).
+    ``set_index[i]`` names the position's source in ``set_names`` (one per label file)."""
 
     game: Game
     moves: tuple[str, ...]  # the move sequence of each position, in the game's notation
     states: np.ndarray  # (n, STATE_SIZE) int64
     legal: np.ndarray  # (n, num_actions) bool
     keeps: np.ndarray  # (n, num_actions) bool
+    outcomes: np.ndarray  # (n,) int64: 1 won, 0 drawn, -1 lost for the side to move
     set_index: np.ndarray  # (n,) int64
     set_names: tuple[str, ...]
     description: str = ""
@@ -107,8 +109,8 @@ class PositionSet:
     def take(self, indices: np.ndarray) -> PositionSet:
         indices = np.asarray(indices, dtype=np.int64)
         return PositionSet(self.game, tuple(self.moves[i] for i in indices), self.states[indices],
-                           self.legal[indices], self.keeps[indices], self.set_index[indices],
-                           self.set_names, self.description)
+                           self.legal[indices], self.keeps[indices], self.outcomes[indices],
+                           self.set_index[indices], self.set_names, self.description)
 
     def head(self, limit: int) -> PositionSet:
         """The first ``limit`` positions of each set (label file)."""
@@ -197,7 +199,11 @@ def select_range(positions: PositionSet, name: str) -> PositionSet:
                                        f"{found.description}")
 
 
-def _from_rows(game: Game, rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]],
+# One labelled position: moves, state, legal mask, outcome-keeping mask, outcome (-1, 0, 1).
+LabelRow = tuple[str, np.ndarray, np.ndarray, np.ndarray, int]
+
+
+def _from_rows(game: Game, rows: list[LabelRow],
                set_index: list[int], set_names: Sequence[str], description: str) -> PositionSet:
     count, width = len(rows), game.num_actions
     states = np.array([r[1] for r in rows], dtype=np.int64).reshape(count, -1)
@@ -205,6 +211,7 @@ def _from_rows(game: Game, rows: list[tuple[str, np.ndarray, np.ndarray, np.ndar
         game, tuple(r[0] for r in rows), states,
         np.array([r[2] for r in rows], dtype=np.bool_).reshape(count, width),
         np.array([r[3] for r in rows], dtype=np.bool_).reshape(count, width),
+        np.array([r[4] for r in rows], dtype=np.int64),
         np.array(set_index, dtype=np.int64), tuple(set_names), description,
     )
 
@@ -218,19 +225,19 @@ def solved_positions(game: Game) -> PositionSet:
     rows = []
     for p in solve_all(game):
         keeps = p.legal & (p.action_values == p.action_values.max())
-        rows.append((p.moves, p.state, p.legal, keeps))
+        rows.append((p.moves, p.state, p.legal, keeps, int(p.action_values.max())))
     return _from_rows(game, rows, [0] * len(rows), [f"{game.name} (all reachable)"],
                       "all reachable non-terminal positions, labelled by exact minimax")
 
 
-def read_label_file(game: Game, path: Path | str) -> list[tuple[str, np.ndarray, np.ndarray,
-                                                                np.ndarray]]:
-    """The rows of one TSV label file: ``(moves, state, legal, keeps)`` each.
+def read_label_file(game: Game, path: Path | str) -> list[LabelRow]:
+    """The rows of one TSV label file: ``(moves, state, legal, keeps, outcome)`` each.
 
     Format (Pons' labels): a header ``moves\\tscore\\tscores\\tbest_outcome``, then per row the
     move sequence, the position's score, the score after each move (``num_actions``
     comma-separated values, ``x`` where the move is illegal) and the outcome-keeping moves
-    (their names, as ``Game.split_moves`` reads a sequence). Raises ``PositionFileError``
+    (their names, as ``Game.split_moves`` reads a sequence). The position's score must have
+    the sign of its best move's (that sign is the outcome). Raises ``PositionFileError``
     naming the file and line of the first bad row."""
     path = Path(path)
     try:
@@ -256,11 +263,11 @@ def read_label_file(game: Game, path: Path | str) -> list[tuple[str, np.ndarray,
     return rows
 
 
-def _parse_row(game: Game, line: str) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+def _parse_row(game: Game, line: str) -> LabelRow:
     fields = line.rstrip("\r\n").split("\t")
     if len(fields) < 4:
         raise ValueError(f"expected 4 tab-separated fields, got {len(fields)}")
-    moves, _score, scores, best = (f.strip() for f in fields[:4])
+    moves, score, scores, best = (f.strip() for f in fields[:4])
     try:
         state, _ = game.play_sequence(moves)
     except IllegalMoveError as error:
@@ -299,7 +306,14 @@ def _parse_row(game: Game, line: str) -> tuple[str, np.ndarray, np.ndarray, np.n
     if not np.array_equal(keeps, expected):
         raise ValueError(f"best_outcome {best!r} does not match scores {scores!r} (the moves "
                          "whose score has the best sign)")
-    return moves, state, legal, keeps
+    try:
+        outcome = int(np.sign(int(score)))
+    except ValueError:
+        raise ValueError(f"score {score!r}: expected a whole number") from None
+    if outcome != np.sign(numbers.max()):
+        raise ValueError(f"score {score!r} does not match scores {scores!r} (its sign must "
+                         "be the best move's)")
+    return moves, state, legal, keeps, outcome
 
 
 def label_files(paths: Sequence[Path | str]) -> list[Path]:
