@@ -211,25 +211,51 @@ def play_match(
     """
     rng = np.random.default_rng(seed)
     openings = random_openings(game, (num_games + 1) // 2, opening_plies, rng)
-    states = []
-    records: list[list[int]] = []  # each game's moves, opening included
+    starts = []
     for index in range(num_games):
         state = game.initial_state()
         for action in openings[index // 2]:
             state = game.apply(state, action)
-        states.append(state)
-        records.append(list(openings[index // 2]))
+        starts.append(state)
     a_is_first = np.array([index % 2 == 0 for index in range(num_games)])
-    agent_a.reset(num_games)
-    agent_b.reset(num_games)
+    finals, played = play_games(game, agent_a, agent_b, starts,
+                                np.where(a_is_first, 1, 2), on_game_end, on_moves)
     wins = draws = losses = 0
-    live = [i for i in range(num_games) if not game.is_terminal(states[i])]
-    for i in range(num_games):
-        if game.is_terminal(states[i]):  # an opening that already ended the game
-            wins, draws, losses = _tally(game, states[i], a_is_first[i], wins, draws, losses)
+    for final, first in zip(finals, a_is_first, strict=True):
+        wins, draws, losses = _tally(game, final, first, wins, draws, losses)
+    # each game's moves, opening included
+    records = [[*openings[index // 2], *played[index]] for index in range(num_games)]
+    copies = Counter((bool(first), tuple(moves)) for first, moves in zip(a_is_first, records,
+                                                                         strict=True))
+    return match_result(wins, draws, losses,
+                        independent_games=effective_games(list(copies.values())),
+                        distinct_games=len(copies),
+                        distinct_openings=len({tuple(o) for o in openings}))
+
+
+def play_games(
+    game: Game,
+    agent_a: Agent,
+    agent_b: Agent,
+    starts: list[np.ndarray],
+    a_player: np.ndarray,
+    on_game_end: Callable[[], None] | None = None,
+    on_moves: Callable[[int], None] | None = None,
+) -> tuple[list[np.ndarray], list[list[int]]]:
+    """Play a game from each of ``starts`` to its end, all at once: A plays player
+    ``a_player[i]`` (1 or 2) in game ``i``, B the other. Returns each game's final state and
+    the moves played from its start (none where the start had ended). Both agents are
+    ``reset`` for ``len(starts)`` games and observe every move; ``on_game_end()`` is called
+    as each game ends and ``on_moves(n)`` after each round of moves (n moves, one per live
+    game)."""
+    states = list(starts)
+    played: list[list[int]] = [[] for _ in states]
+    agent_a.reset(len(states))
+    agent_b.reset(len(states))
+    live = [i for i in range(len(states)) if not game.is_terminal(states[i])]
     while live:
-        # Whose turn is it in each live game: A when A moves first and player 1 is to move.
-        a_to_move = [i for i in live if (game.to_move(states[i]) == 1) == a_is_first[i]]
+        # A moves in the live games where its player is to move, B in the others.
+        a_to_move = [i for i in live if game.to_move(states[i]) == a_player[i]]
         b_to_move = sorted(set(live) - set(a_to_move))
         for mover, slots in ((agent_a, a_to_move), (agent_b, b_to_move)):
             if not slots:
@@ -238,7 +264,7 @@ def play_match(
             actions = mover.act(idx, np.stack([states[i] for i in slots]))
             for i, action in zip(slots, actions, strict=True):
                 states[i] = game.apply(states[i], int(action))
-                records[i].append(int(action))
+                played[i].append(int(action))
             agent_a.observe(idx, actions)
             agent_b.observe(idx, actions)
             if on_moves:
@@ -246,18 +272,12 @@ def play_match(
         still = []
         for i in live:
             if game.is_terminal(states[i]):
-                wins, draws, losses = _tally(game, states[i], a_is_first[i], wins, draws, losses)
                 if on_game_end:
                     on_game_end()
             else:
                 still.append(i)
         live = still
-    copies = Counter((bool(first), tuple(moves)) for first, moves in zip(a_is_first, records,
-                                                                         strict=True))
-    return match_result(wins, draws, losses,
-                        independent_games=effective_games(list(copies.values())),
-                        distinct_games=len(copies),
-                        distinct_openings=len({tuple(o) for o in openings}))
+    return states, played
 
 
 def _tally(game, state, a_is_first, wins, draws, losses):
