@@ -167,7 +167,10 @@ EVAL_DESCRIPTION = (
     "'of mistake-possible' counts only positions where some legal move loses the outcome "
     "(stricter, higher). Intervals: Wilson 95%. Stages by stones on the board: Connect Four "
     "opening <= 14, middle 15-28, end > 28 (Pons' L1/L2/L3); tic-tac-toe 0-2, 3-5, 6-8; "
-    "Othello 6x6 opening <= 12, middle 13-19, end >= 20 (16 empty cells or fewer)."
+    "Othello 6x6 opening <= 12, middle 13-19, end >= 20 (16 empty cells or fewer). With "
+    "--play-out, AGENT instead plays each selected won or drawn position to the end against "
+    "the 'perfect' agent, and the report says how often it kept the result: won positions "
+    "converted, drawn ones held (and the losses)."
 )
 
 
@@ -202,6 +205,32 @@ def _add_eval(commands) -> None:
     _add_game(evaluate)
     _add_position_options(evaluate)
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+    play_out = evaluate.add_argument_group(
+        "playing on against perfect defence (--play-out)",
+        "From the selected won and drawn positions (lost ones are left out), AGENT, the side "
+        "to move, plays each game to its end against the 'perfect' agent (--time: its "
+        "solver's seconds a move; where the solver runs out of time its fallback, the "
+        "shipped network, moves, and those moves are counted and reported, since then the "
+        "defence was not perfect). Reported: of won positions, the share converted (won); "
+        "of drawn ones, the share held (drawn or won) and the losses; overall and by stage, "
+        "with Wilson 95% intervals. --json adds every game's moves (its 'line' replays in "
+        "'zeroplay analyze' and the browser).")
+    play_out.add_argument("--play-out", action="store_true",
+                          help="play on from each position against perfect defence")
+    play_out.add_argument("--stones", type=_stone_window, default=None, metavar="LOW-HIGH",
+                          help="only positions with LOW to HIGH stones on the board, e.g. "
+                          "8-20 (default: any)")
+    play_out.add_argument("--per-outcome", type=_positive, default=None, metavar="N",
+                          help="at most the first N won and the first N drawn positions "
+                          "(after --stones, in the set's order; default 200)")
+
+
+def _stone_window(text: str) -> tuple[int, int]:
+    low, _, high = text.partition("-")
+    if not low.isdigit() or not (high or low).isdigit() or int(high or low) < int(low):
+        raise argparse.ArgumentTypeError(f"expected LOW-HIGH with whole numbers LOW <= HIGH "
+                                         f"(or one number), got {text!r}")
+    return int(low), int(high or low)
 
 
 def _add_report(commands) -> None:
