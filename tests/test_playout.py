@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from zeroplay.cli.main import main
-from zeroplay.evaluate.mistakes import load_positions, solved_positions
+from zeroplay.evaluate.mistakes import load_positions, read_positions, solved_positions
 from zeroplay.evaluate.playout import (
     DRAWN,
     WON,
@@ -77,7 +77,7 @@ def test_counts_add_up_to_the_selected_positions():
     stones = positions.stones
     assert ((stones >= 2) & (stones <= 4)).all()
     assert (positions.outcomes >= 0).all()  # lost positions are left out
-    for outcome in (WON, DRAWN):  # the first 25 of each outcome, in the set's order
+    for outcome in (WON, DRAWN):  # the first 25 of each outcome, in the set's order (one set)
         eligible = [m for m, s, o in zip(every.moves, every.stones, every.outcomes,
                                          strict=True) if 2 <= s <= 4 and o == outcome]
         assert [m for m, o in zip(positions.moves, positions.outcomes, strict=True)
@@ -91,6 +91,18 @@ def test_counts_add_up_to_the_selected_positions():
                 == getattr(overall, key)
         low, high = overall.interval
         assert low <= overall.rate <= high and high > low
+
+
+def test_the_cap_takes_the_label_files_in_turn(tmp_path):
+    header = "moves\tscore\tscores\tbest_outcome\n"
+    won, other_won, drawn = ("4\t2\t-1,0,2,1,2,0,-3\t345", "12121\t3\t-2,-1,0,3,1,2,-4\t456",
+                             "111111\t0\tx,0,0,0,0,0,0\t234567")
+    (tmp_path / "a.tsv").write_text(header + f"{won}\n{other_won}\n{drawn}\n")
+    (tmp_path / "b.tsv").write_text(header + f"{other_won}\n{drawn}\n")
+    positions = select_play_out(read_positions(CONNECT4, [tmp_path]), per_outcome=2)
+    # won: a's first and b's first, not a's first two; drawn: a's and b's
+    assert positions.moves == ("4", "111111", "12121", "111111")
+    assert positions.set_index.tolist() == [0, 0, 1, 1]
 
 
 def test_fallback_moves_are_counted_per_game():

@@ -222,7 +222,8 @@ def _add_eval(commands) -> None:
                           "8-20 (default: any)")
     play_out.add_argument("--per-outcome", type=_positive, default=None, metavar="N",
                           help="at most the first N won and the first N drawn positions "
-                          "(after --stones, in the set's order; default 200)")
+                          "(after --stones; with several label files, their first, "
+                          "then their second, and so on; default 200)")
 
 
 def _stone_window(text: str) -> tuple[int, int]:

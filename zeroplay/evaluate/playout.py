@@ -38,7 +38,11 @@ class PlayOutError(UserError):
 def select_play_out(positions: PositionSet, stones: tuple[int, int] | None = None,
                     per_outcome: int | None = None) -> PositionSet:
     """The won and drawn positions with ``stones[0]..stones[1]`` stones on the board (None:
-    any), at most the first ``per_outcome`` of each outcome in the set's order (None: all)."""
+    any), at most the first ``per_outcome`` of each outcome (None: all).
+
+    "First" takes the label files in turn: each one's first such position, then each one's
+    second, and so on (one file: its order), so that a cap does not fill up from the first
+    file alone."""
     count = positions.stones
     inside = np.ones(len(positions), dtype=np.bool_)
     if stones is not None:
@@ -46,7 +50,11 @@ def select_play_out(positions: PositionSet, stones: tuple[int, int] | None = Non
     keep = np.zeros(len(positions), dtype=np.bool_)
     for outcome in (WON, DRAWN):
         members = np.flatnonzero(inside & (positions.outcomes == outcome))
-        keep[members[:per_outcome]] = True
+        sets = positions.set_index[members]
+        rank = np.zeros(len(members), dtype=np.int64)  # its place among its file's members
+        for index in np.unique(sets):
+            rank[sets == index] = np.arange(int((sets == index).sum()))
+        keep[members[np.lexsort((sets, rank))][:per_outcome]] = True
     return positions.take(np.flatnonzero(keep))
 
 
