@@ -103,6 +103,13 @@ def test_the_cap_takes_the_label_files_in_turn(tmp_path):
     # won: a's first and b's first, not a's first two; drawn: a's and b's
     assert positions.moves == ("4", "111111", "12121", "111111")
     assert positions.set_index.tolist() == [0, 0, 1, 1]
+    # Openings are too deep to solve in a test: a defender that always falls back.
+    defender = PerfectAgent(CONNECT4, 0, fallback=RandomAgent(CONNECT4, seed=1),
+                            player=NeverInTime())
+    result = play_out(RandomAgent(CONNECT4, seed=2), positions, defender)
+    assert [count.positions for count in result.sets(WON).values()] == [1, 1]
+    drawn_b = result.as_dict()["drawn"]["sets"]["b"]
+    assert drawn_b["positions"] == 1 and drawn_b["kept"] == int(result.results[3] >= 0)
 
 
 def test_fallback_moves_are_counted_per_game():

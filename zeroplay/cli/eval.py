@@ -154,10 +154,14 @@ def format_play_out(result: PlayOut, stones: tuple[int, int] | None) -> str:
     for outcome, title, verb in ((WON, "won positions", "converted"),
                                  (DRAWN, "drawn positions", "held")):
         rows = [*result.stages(outcome).items(), ("overall", result.outcome(outcome))]
-        lines.append(f"{title:16}  {'positions':>9}  {verb:>9}  {'wins':>5}  {'draws':>5}  "
-                     f"{'losses':>6}  {verb + ' rate':>22}")
+        if len(positions.set_names) > 1:
+            rows += [("by set", None), *result.sets(outcome).items()]
+        width = max(14, *(len(name) for name, _ in rows))
+        lines.append(f"{title:{width + 2}}  {'positions':>9}  {verb:>9}  {'wins':>5}  "
+                     f"{'draws':>5}  {'losses':>6}  {verb + ' rate':>22}")
         for name, count in rows:
-            lines.append(f"  {name:14}  {count.positions:>9}  {count.kept:>9}  "
+            lines.append(f"  {name}" if count is None else
+                         f"  {name:{width}}  {count.positions:>9}  {count.kept:>9}  "
                          f"{count.wins:>5}  {count.draws:>5}  {count.losses:>6}  "
                          f"{_percent(count.rate, count.interval):>22}")
     fallback = int(result.fallback_moves.sum())

@@ -117,6 +117,13 @@ class PlayOut:
         return {name: count_kept(outcome, self.results[of_outcome & (stage == index)])
                 for index, name in enumerate(STAGES)}
 
+    def sets(self, outcome: int) -> dict[str, KeepCount]:
+        """By label file (``PositionSet.set_names``)."""
+        of_outcome = self.positions.outcomes == outcome
+        source = self.positions.set_index
+        return {name: count_kept(outcome, self.results[of_outcome & (source == index)])
+                for index, name in enumerate(self.positions.set_names)}
+
     @property
     def games_with_fallback(self) -> int:
         return int((self.fallback_moves > 0).sum())
@@ -138,12 +145,15 @@ class PlayOut:
                   "fallback_moves": int(self.fallback_moves[i])}
                  for i, (start, line) in enumerate(zip(positions.moves, self.lines(),
                                                        strict=True))]
+        by_outcome = {}
+        for key, outcome in (("won", WON), ("drawn", DRAWN)):
+            by_outcome[key] = {"overall": self.outcome(outcome).as_dict(),
+                               "stages": {k: v.as_dict()
+                                          for k, v in self.stages(outcome).items()}}
+            if len(positions.set_names) > 1:
+                by_outcome[key]["sets"] = {k: v.as_dict() for k, v in self.sets(outcome).items()}
         return {"agent": self.agent, "defender": self.defender, "game": game.name,
-                "positions_source": positions.description,
-                "won": {"overall": self.outcome(WON).as_dict(),
-                        "stages": {k: v.as_dict() for k, v in self.stages(WON).items()}},
-                "drawn": {"overall": self.outcome(DRAWN).as_dict(),
-                          "stages": {k: v.as_dict() for k, v in self.stages(DRAWN).items()}},
+                "positions_source": positions.description, **by_outcome,
                 "fallback_moves": int(self.fallback_moves.sum()),
                 "games_with_fallback": self.games_with_fallback,
                 "seconds": round(self.seconds, 3), "games": games}
