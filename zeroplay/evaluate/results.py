@@ -442,6 +442,59 @@ def tictactoe_defaults(records: Records) -> str:
                      "mistakes at the end (of 4,520)"), rows)
 
 
+def othello6_matches(records: Records) -> str:
+    """Othello 6x6 agents against the classical opponent: score with its 95% interval over
+    the independent games."""
+    rows = []
+    for record in records["othello6-strength"]:
+        for opponent, result in record["figures"]["matches"].items():
+            independent = result.get("independent_games") or (
+                result["wins"] + result["draws"] + result["losses"])
+            games = result["wins"] + result["draws"] + result["losses"]
+            score = (result["wins"] + 0.5 * result["draws"]) / games
+            low, high = wilson_interval(score * independent, independent)
+            rows.append((record["label"], f"`{opponent}`", wdl(result),
+                         f"{percent(score)}%", f"{percent(low)}-{percent(high)}%",
+                         match_cells(result)[2], f"{games} ({independent:.0f})",
+                         provenance(record)))
+    return markdown(("agent", "opponent", "W-D-L", "score", "score (95%)", "Elo (95%)",
+                     "games (independent)", "commit, date"), rows)
+
+
+def othello6_summary(records: Records) -> str:
+    """The README's short form for the shipped Othello network: the latest record of the
+    default agent, its matches and its late-game mistakes."""
+    record = [found for found in records["othello6-strength"]
+              if found["figures"]["sims"] is None][-1]
+    rows = []
+    for opponent, result in record["figures"]["matches"].items():
+        games = result["wins"] + result["draws"] + result["losses"]
+        independent = result.get("independent_games") or games
+        score = (result["wins"] + 0.5 * result["draws"]) / games
+        low, high = wilson_interval(score * independent, independent)
+        rows.append((f"against `{opponent}`", f"{wdl(result)} in {games} games",
+                     f"score {percent(score)}% ({percent(low)}-{percent(high)}%)"))
+    for name, found in record["figures"]["mistakes"].items():
+        found_rate, interval = rate(found["mistakes"], found["positions"])
+        rows.append((f"late-game mistakes, `{name}` set", f"{found['mistakes']} of "
+                     f"{found['positions']}", f"{found_rate} ({interval})"))
+    return markdown((f"`othello6.pt`, {record['label']}", "count", "rate (95%)"), rows)
+
+
+def othello6_mistakes(records: Records) -> str:
+    """Othello 6x6 agents' late-game mistakes against the endgame solver, by empty cells."""
+    rows = []
+    for record in records["othello6-strength"]:
+        for name, found in record["figures"]["mistakes"].items():
+            parts = [("10-16", found)] + [(key, value) for key, value in found.items()
+                                          if isinstance(value, dict)]
+            for empties, item in parts:
+                rows.append((record["label"], name, empties, item["positions"],
+                             item["mistakes"], *rate(item["mistakes"], item["positions"])))
+    return markdown(("agent", "set", "empty cells", "positions (mistake-possible)",
+                     "mistakes", "rate", "interval (95%)"), rows)
+
+
 TABLES: dict[str, Callable[[Records], str]] = {
     "shipped-strength": shipped_strength,
     "shipped-summary": shipped_summary,
@@ -465,6 +518,9 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "recipe-ablation": recipe_ablation,
     "shipped-set": shipped_set,
     "tictactoe-defaults": tictactoe_defaults,
+    "othello6-matches": othello6_matches,
+    "othello6-summary": othello6_summary,
+    "othello6-mistakes": othello6_mistakes,
 }
 
 
