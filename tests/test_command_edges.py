@@ -184,7 +184,9 @@ def test_an_unknown_checkpoint_name_lists_the_shipped_ones(tmp_path, monkeypatch
     assert "chess.pt" in err and "connect4" in err and "tictactoe" in err
     assert main(["eval", "chess", "--game", "tictactoe", "--sims", "0"]) == 2
     err = one_line_error(capsys)
-    assert "unknown agent 'chess'" in err and "shipped network: connect4, tictactoe" in err
+    shipped = ", ".join(sorted(path.stem for path in (ROOT / "checkpoints").glob("*.pt")))
+    assert shipped.count(",") >= 2  # the three games ship a network each
+    assert "unknown agent 'chess'" in err and f"shipped network: {shipped}" in err
     assert main(["selfplay", "--game", "tictactoe", "--run", str(tmp_path / "run"),
                  "--init", "chess", *CPU]) == 2
     assert "connect4" in one_line_error(capsys)
