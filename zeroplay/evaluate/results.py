@@ -104,6 +104,16 @@ def seconds(value: float) -> str:
     return f"{value:.3g} s"
 
 
+def score_interval(result: dict) -> tuple[int, float, float, float, float]:
+    """A match's games, independent games, score and the score's Wilson 95% interval over
+    the independent games (every game where the record does not count them)."""
+    games = result["wins"] + result["draws"] + result["losses"]
+    independent = result.get("independent_games") or games
+    score = (result["wins"] + 0.5 * result["draws"]) / games
+    low, high = wilson_interval(score * independent, independent)
+    return games, independent, score, low, high
+
+
 def provenance(record: dict) -> str:
     """Commit and date, for a table's last column."""
     return f"{record['commit'][:7]}, {record['date'][:10]}"
@@ -448,11 +458,7 @@ def othello6_matches(records: Records) -> str:
     rows = []
     for record in records["othello6-strength"]:
         for opponent, result in record["figures"]["matches"].items():
-            independent = result.get("independent_games") or (
-                result["wins"] + result["draws"] + result["losses"])
-            games = result["wins"] + result["draws"] + result["losses"]
-            score = (result["wins"] + 0.5 * result["draws"]) / games
-            low, high = wilson_interval(score * independent, independent)
+            games, independent, score, low, high = score_interval(result)
             rows.append((record["label"], f"`{opponent}`", wdl(result),
                          f"{percent(score)}%", f"{percent(low)}-{percent(high)}%",
                          match_cells(result)[2], f"{games} ({independent:.0f})",
@@ -468,10 +474,7 @@ def othello6_summary(records: Records) -> str:
               if found["figures"]["sims"] is None][-1]
     rows = []
     for opponent, result in record["figures"]["matches"].items():
-        games = result["wins"] + result["draws"] + result["losses"]
-        independent = result.get("independent_games") or games
-        score = (result["wins"] + 0.5 * result["draws"]) / games
-        low, high = wilson_interval(score * independent, independent)
+        games, _, score, low, high = score_interval(result)
         rows.append((f"against `{opponent}`", f"{wdl(result)} in {games} games",
                      f"score {percent(score)}% ({percent(low)}-{percent(high)}%)"))
     for name, found in record["figures"]["mistakes"].items():
