@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from saved_figures import keep_saved_figures
 from tiny_runs import TINY
 
 from zeroplay.learn.config import EvaluationConfig, GatingConfig, SelfPlayConfig
@@ -62,16 +63,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture
 def drawn(monkeypatch):
     """The figures the report draws, by file name (read back after they are saved)."""
-    figures = {}
-    real = report.finish_figure
-
-    def keep(fig, axes, path):
-        written = real(fig, axes, path)
-        figures[Path(path).name] = fig
-        return written
-
-    monkeypatch.setattr(report, "finish_figure", keep)
-    return figures
+    return keep_saved_figures(monkeypatch, report)
 
 
 def assert_png(path: Path) -> None:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from saved_figures import keep_saved_figures
 
 from zeroplay.util.errors import UserError
 
@@ -52,16 +53,7 @@ def cartpole_runs(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture
 def drawn(monkeypatch):
     """The figures report_curves saves, by file name (read back after they are saved)."""
-    figures = {}
-    real = curves.finish_figure
-
-    def keep(fig, axes, path):
-        written = real(fig, axes, path)
-        figures[Path(path).name] = fig
-        return written
-
-    monkeypatch.setattr(curves, "finish_figure", keep)
-    return figures
+    return keep_saved_figures(monkeypatch, curves)
 
 
 def lines_by_label(fig) -> dict[str, tuple[np.ndarray, np.ndarray]]:
