@@ -46,6 +46,12 @@ def train(method: str, game: str, minutes: float, folder: Path,
         command = ["pg", "--algo", method, "--game", game, "--run", str(folder), "--quiet"]
         if iterations:
             command += ["--iterations", str(iterations)]
+    return run_for(command, minutes)
+
+
+def run_for(command: list[str], minutes: float) -> float:
+    """``zeroplay COMMAND...`` on one core until it ends or ``minutes`` pass (then SIGTERM:
+    a run stops at its last save); the seconds it ran."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "NUMBA_NUM_THREADS": "1"}
     started = time.perf_counter()

@@ -15,6 +15,7 @@ import torch
 from tiny_runs import TINY_PG, set_flags, start_pg_run, without
 
 from zeroplay.games import TICTACTOE
+from zeroplay.games.base import PLY
 from zeroplay.net.network import NetworkConfig, PolicyValueNet, masked_log_softmax
 from zeroplay.pg import losses
 from zeroplay.pg.config import (
@@ -27,7 +28,7 @@ from zeroplay.pg.config import (
     to_toml,
     validate,
 )
-from zeroplay.pg.rollouts import play_against_pool, sample_actions
+from zeroplay.pg.rollouts import play_against_pool, random_openings, sample_actions
 
 PG_NET = NetworkConfig(**TINY_PG["network"])
 
@@ -187,6 +188,31 @@ def test_games_against_the_pool_are_recorded_from_the_learner_side():
     assert batch.legal[np.arange(len(batch)), batch.actions].all()
     assert np.allclose(np.exp(batch.log_probs).sum(axis=1), 1.0, atol=1e-5)
     assert (batch.log_probs[~batch.legal] < -1e8).all()
+
+
+def test_random_openings_are_live_positions_of_up_to_the_given_length():
+    states = random_openings(TICTACTOE, 2000, 6, np.random.default_rng(0))
+    plies = np.array([int(state[PLY]) for state in states])
+    assert not any(TICTACTOE.is_terminal(state) for state in states)
+    # uniform lengths 0..6 (2000/7 = 286 each), the rare opening a move would end cut short
+    assert np.array_equal(np.unique(plies), np.arange(7))
+    assert np.bincount(plies).min() > 220 and abs(plies.mean() - 3.0) < 0.15
+    assert len({state.tobytes() for state in states}) > 500
+
+
+def test_games_from_random_openings_keep_only_games_the_learner_moved_in():
+    torch.manual_seed(0)
+    learner = PolicyValueNet(TICTACTOE, PG_NET).eval()
+    batch, outcomes = play_against_pool(TICTACTOE, learner, [learner], 200,
+                                        np.random.default_rng(1), opponent_random_moves=1.0,
+                                        opening_moves=8)
+    ends = np.flatnonzero(batch.dones)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    assert 0 < len(ends) < outcomes.games == 200  # some openings left the learner no move
+    for start, end in zip(starts, ends, strict=True):
+        assert np.all(np.diff(batch.ply[start:end + 1]) == 2)  # one learner, every other ply
+    assert (batch.ply[starts] >= 2).any() and (batch.ply[starts] == 0).any()
+    assert set(np.unique(batch.rewards[batch.dones])) <= {-1.0, 0.0, 1.0}
 
 
 # ---- configuration ---------------------------------------------------------------------------

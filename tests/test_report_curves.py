@@ -56,8 +56,8 @@ def drawn(monkeypatch):
     return keep_saved_figures(monkeypatch, curves)
 
 
-def lines_by_label(fig) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    (ax,) = fig.axes
+def lines_by_label(fig, panel: int = 0) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    ax = fig.axes[panel]
     return {line.get_label(): (np.asarray(line.get_xdata(), dtype=float),
                                np.asarray(line.get_ydata(), dtype=float))
             for line in ax.get_lines() if not line.get_label().startswith("_")}
@@ -71,7 +71,9 @@ def test_board_runs_are_drawn_side_by_side_per_method_and_seed(board_runs, drawn
     labels = {"a2c": "a2c", "ppo0": "ppo, seed 0", "ppo1": "ppo, seed 1"}
     by_games = lines_by_label(drawn["curves_tictactoe_games.png"])
     by_time = lines_by_label(drawn["curves_tictactoe_time.png"])
-    assert set(by_games) == set(by_time) == set(labels.values())
+    lost_by_games = lines_by_label(drawn["curves_tictactoe_games.png"], panel=1)
+    assert len(drawn["curves_tictactoe_games.png"].axes) == 2
+    assert set(by_games) == set(by_time) == set(lost_by_games) == set(labels.values())
     for name, folder in board_runs.items():
         records = report.read_metrics(folder)
         assert len(records) == 2 and all("evaluation" in r for r in records)
@@ -82,6 +84,8 @@ def test_board_runs_are_drawn_side_by_side_per_method_and_seed(board_runs, drawn
         np.testing.assert_allclose(x, games)
         assert list(x) == [8, 16]  # 8 games an update
         np.testing.assert_allclose(y, optimal)
+        lost = [100 * r["evaluation"]["vs_random"]["losses"] / 2 for r in records]
+        np.testing.assert_allclose(lost_by_games[labels[name]][1], lost)
         x, y = by_time[labels[name]]
         np.testing.assert_allclose(x, [r["elapsed"] / 60 for r in records])
         np.testing.assert_allclose(y, optimal)

@@ -56,6 +56,9 @@ class Curve:
     progress: np.ndarray
     minutes: np.ndarray | None
     values: np.ndarray
+    # board games: the share of the evaluation's games against random that the raw policy
+    # lost, at each point (NaN where none were played); None for CartPole
+    lost: np.ndarray | None = None
 
 
 def run_kind(folder: Path) -> RunKind:
@@ -126,7 +129,10 @@ def board_curve(run: RunKind) -> Curve:
         raise UserError(f"{run.folder}: no optimal-move rate in metrics.jsonl yet (no "
                         "evaluation, or a game without labelled positions)")
     values = np.array([records[i]["evaluation"]["optimal_rate"] for i in at], dtype=float)
-    return Curve(run, games[at].astype(float), minutes[at], values)
+    matches = [records[i]["evaluation"].get("vs_random") or {} for i in at]
+    lost = np.array([m["losses"] / m["games"] if m.get("games") else np.nan for m in matches],
+                    dtype=float)
+    return Curve(run, games[at].astype(float), minutes[at], values, lost)
 
 
 def cartpole_curve(run: RunKind) -> Curve:
@@ -162,16 +168,25 @@ def cartpole_curve(run: RunKind) -> Curve:
 
 
 def plot_curves(curves: list[Curve], names: list[str], by_time: bool) -> Figure:
-    """The curves on one figure, against wall time (``by_time``) or progress."""
+    """The curves on one figure, against wall time (``by_time``) or progress; a board game's
+    with a second panel below, the share of games each evaluation lost to random."""
     plt = pyplot()
     cartpole = curves[0].run.kind == CARTPOLE
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    if cartpole:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        axes = [ax]
+    else:
+        fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True,
+                                 gridspec_kw={"height_ratios": (3, 2)})
+        ax = axes[0]
     for curve, name in zip(curves, names, strict=True):
         if by_time and curve.minutes is None:
             continue
         x = curve.minutes if by_time else curve.progress
         y = curve.values if cartpole else 100.0 * curve.values
         ax.plot(x, y, "-" if cartpole else "o-", markersize=3, label=name)
+        if not cartpole:
+            axes[1].plot(x, 100.0 * curve.lost, "o-", markersize=3, label=name)
     game = curves[0].run.game
     against = ("wall time" if by_time else "environment steps" if cartpole
                else "games played")
@@ -184,10 +199,12 @@ def plot_curves(curves: list[Curve], names: list[str], by_time: bool) -> Figure:
         ax.set_ylim(0, 100)
         ax.set_ylabel("optimal moves of the raw policy (%)")
         ax.set_title(f"{game}: the raw policy's optimal-move rate against {against}")
+        axes[1].set_ylim(bottom=0)
+        axes[1].set_ylabel("games lost to random (%)")
     ax.set_xlim(left=0)
-    ax.set_xlabel("wall time (minutes, each run's own clock)" if by_time else
-                  "environment steps" if cartpole else
-                  "games played by the learner (against its pool)")
+    axes[-1].set_xlabel("wall time (minutes, each run's own clock)" if by_time else
+                        "environment steps" if cartpole else
+                        "games played by the learner (against its pool)")
     return fig
 
 

@@ -59,7 +59,8 @@ def actor_main(rank: int, start: int, game_name: str, config: PGConfig,
             used_version = version.value
             batch, outcomes = play_against_pool(
                 game, local, [*pool, local], config.a3c.games_per_gradient, rng,
-                config.pool.random_moves, config.update.symmetries)
+                config.pool.random_moves, config.update.symmetries,
+                config.pool.random_opening)
             advantages, targets = advantages_and_targets(batch, config)
             loss, stats = actor_critic_loss(local, BatchTensors(batch, advantages, targets),
                                             config)

@@ -72,6 +72,9 @@ class PoolConfig:
     # Share of the opponents' moves played uniformly at random: the learner meets positions
     # that its own pool never plays into (and learns to punish weak moves).
     random_moves: float = setting(0.1, 0, 1)
+    # Each game starts after a uniform count in 0..N of uniformly random moves: the learner
+    # meets positions that no policy of its pool plays into (0: every game from the start).
+    random_opening: int = setting(0, 0, 1000)
 
 
 @dataclass(frozen=True)

@@ -101,15 +101,36 @@ def choose_moves(game: Game, net: PolicyValueNet, states: list[np.ndarray],
     return planes, legal, actions, log_probs, values, moves
 
 
+def random_openings(game: Game, num_games: int, most: int, rng: np.random.Generator
+                    ) -> list[np.ndarray]:
+    """``num_games`` starting positions, each after a uniform count in ``0..most`` of
+    uniformly random moves; a move that would end the game is not played (the opening stops
+    there), so every position is live."""
+    states = []
+    for count in rng.integers(most + 1, size=num_games):
+        state = game.initial_state()
+        for _ in range(count):
+            after = game.apply(state, int(rng.choice(game.legal_actions(state))))
+            if game.is_terminal(after):
+                break
+            state = after
+        states.append(state)
+    return states
+
+
 def play_against_pool(game: Game, learner: PolicyValueNet, opponents: list[PolicyValueNet],
                       num_games: int, rng: np.random.Generator,
-                      opponent_random_moves: float = 0.0, symmetric: bool = False
-                      ) -> tuple[Trajectories, Outcomes]:
+                      opponent_random_moves: float = 0.0, symmetric: bool = False,
+                      opening_moves: int = 0) -> tuple[Trajectories, Outcomes]:
     """``num_games`` games of the learner (sampling its policy) against opponents drawn
     uniformly from ``opponents`` per game (each sampling its own policy; a share
     ``opponent_random_moves`` of their moves uniformly random instead). With ``symmetric``
-    every player sees each position through a random board symmetry (``random_views``)."""
-    states = [game.initial_state() for _ in range(num_games)]
+    every player sees each position through a random board symmetry (``random_views``).
+    With ``opening_moves`` each game starts from a random opening of up to that many moves
+    (``random_openings``): the learner meets positions no policy of its pool plays into. A
+    game that ends before the learner has moved is left out of the trajectories."""
+    states = (random_openings(game, num_games, opening_moves, rng) if opening_moves
+              else [game.initial_state() for _ in range(num_games)])
     learner_player = np.where(np.arange(num_games) % 2 == 0, 1, 2)
     opponent_of = rng.integers(len(opponents), size=num_games)
     steps: list[list[tuple]] = [[] for _ in range(num_games)]
@@ -155,6 +176,8 @@ def play_against_pool(game: Game, learner: PolicyValueNet, opponents: list[Polic
 
 
 def _trajectories(steps: list[list[tuple]], final_rewards: np.ndarray) -> Trajectories:
+    played = [i for i, game_steps in enumerate(steps) if game_steps]
+    steps, final_rewards = [steps[i] for i in played], final_rewards[played]
     rows = [step for game_steps in steps for step in game_steps]
     dones = np.zeros(len(rows), dtype=np.bool_)
     rewards = np.zeros(len(rows), dtype=np.float32)

@@ -162,7 +162,8 @@ class PGRun:
             batch, outcomes = play_against_pool(self.game, self.net, opponents,
                                                 cfg.update.games_per_update, rng,
                                                 cfg.pool.random_moves,
-                                                cfg.update.symmetries)
+                                                cfg.update.symmetries,
+                                                cfg.pool.random_opening)
             play_seconds = time.perf_counter() - started
             record = {"vs_pool": outcomes.as_dict(),
                       **algorithms.update(self.net, self.optimizer, batch, cfg, rng),
