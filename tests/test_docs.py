@@ -39,7 +39,8 @@ def test_the_check_fails_when_the_recipe_table_and_the_files_disagree(tmp_path: 
     assert current.returncode == 0, current.stdout + current.stderr
     # A recipe's value edited in the table (not in its file): the check says so, exit 1.
     row = next(line for line in text.splitlines() if line.startswith("| `iterations` |"))
-    pg.write_text(text.replace(row, row.replace("| 600 |", "| 601 |", 1)))
+    edited = row.replace("| `iterations` | ", "| `iterations` | 1", 1)  # 9000 -> 19000
+    pg.write_text(text.replace(row, edited))
     stale = subprocess.run([*command, "--check"], capture_output=True, text=True)
     assert stale.returncode == 1 and f"{pg}: out of date" in stale.stdout
     # Without --check it writes the table back from the files.

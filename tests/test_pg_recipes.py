@@ -1,7 +1,8 @@
 """Each game's policy-gradient recipes are data: one TOML file a game (``games/<name>.pg.toml``,
 CartPole's ``zeroplay/pg/cartpole.toml``), a table per method, read and checked through the run
 configurations' loader. Moving them out of code changed no run's values: every (method, game)
-pair is compared here against the dict that held them before."""
+pair is compared here against the dict that held them before, with the changes made since
+(``TICTACTOE_CHANGES``) on top."""
 
 from __future__ import annotations
 
@@ -34,14 +35,26 @@ OLD_ALGORITHM_DEFAULTS = {
 }
 
 
+# What tic-tac-toe's recipes changed since, each for the bar of issue 38 (docs/PG.md).
+TICTACTOE_CHANGES = {
+    "ppo": {"iterations": 2800, "pool": {"random_opening": 6, "random_moves": 0.25},
+            "evaluation": {"random_games": 1000}},
+}
+
+
 def old_default_config(algo: str, game: str) -> PGConfig:
     return apply_settings(PGConfig(algo=algo, game=game), OLD_ALGORITHM_DEFAULTS[algo], "old")
+
+
+def expected_config(algo: str, game: str) -> PGConfig:
+    changes = TICTACTOE_CHANGES.get(algo, {}) if game == "tictactoe" else {}
+    return apply_settings(old_default_config(algo, game), changes, "changes")
 
 
 @pytest.mark.parametrize("game", GAME_MODULES)
 @pytest.mark.parametrize("algo", ALGORITHMS)
 def test_every_method_on_every_game_keeps_its_values(algo: str, game: str) -> None:
-    assert default_config(algo, game) == old_default_config(algo, game)
+    assert default_config(algo, game) == expected_config(algo, game)
 
 
 def copy_of_recipes(game: str, tmp_path: Path) -> tuple[Path, str]:
@@ -53,11 +66,11 @@ def copy_of_recipes(game: str, tmp_path: Path) -> tuple[Path, str]:
 def test_a_changed_value_in_a_file_is_a_changed_config(tmp_path: Path) -> None:
     # The comparison above reads the files: a value edited in one shows there.
     copy, text = copy_of_recipes("tictactoe", tmp_path)
-    assert "iterations = 600" in text
-    copy.write_text(text.replace("iterations = 600", "iterations = 601"))
+    assert "iterations = 2800" in text
+    copy.write_text(text.replace("iterations = 2800", "iterations = 2801"))
     changed = recipe_config("ppo", "tictactoe", read_recipes(copy), str(copy))
-    assert changed != old_default_config("ppo", "tictactoe")
-    assert changed == replace(old_default_config("ppo", "tictactoe"), iterations=601)
+    assert changed != expected_config("ppo", "tictactoe")
+    assert changed == replace(expected_config("ppo", "tictactoe"), iterations=2801)
 
 
 @pytest.mark.parametrize("table, match", [
