@@ -37,6 +37,9 @@ OLD_ALGORITHM_DEFAULTS = {
 
 # What tic-tac-toe's recipes changed since, each for the bar of issue 38 (docs/PG.md).
 TICTACTOE_CHANGES = {
+    "reinforce": {"iterations": 8000, "update": {"games_per_update": 128, "learning_rate": 1e-2},
+                  "pool": {"random_opening": 6, "random_moves": 0.25},
+                  "evaluation": {"every": 50, "random_games": 1000}},
     "ppo": {"iterations": 2800, "pool": {"random_opening": 6, "random_moves": 0.25},
             "evaluation": {"random_games": 1000}},
 }
