@@ -35,7 +35,7 @@ METHODS = (*PG_METHODS, "alphazero")
 
 
 def train(method: str, game: str, minutes: float, folder: Path,
-          iterations: int | None) -> float:
+          iterations: int | None, settings: tuple[str, ...] = ()) -> float:
     """Train ``method`` in ``folder`` for ``minutes`` of wall time (or until it has
     ``iterations``; None: the method's default, which a policy-gradient method may reach
     sooner; the AlphaZero loop goes on until the time is up); the seconds it ran."""
@@ -46,6 +46,8 @@ def train(method: str, game: str, minutes: float, folder: Path,
         command = ["pg", "--algo", method, "--game", game, "--run", str(folder), "--quiet"]
         if iterations:
             command += ["--iterations", str(iterations)]
+        for setting in settings:
+            command += ["--set", setting]
     return run_for(command, minutes)
 
 
@@ -141,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iterations", type=int, default=None,
                         help="iterations of every run (default: each method's own; a "
                         "policy-gradient run may then end before the time is up)")
+    parser.add_argument("--set", dest="settings", action="append", default=[],
+                        metavar="KEY=VALUE", help="a setting of every policy-gradient run "
+                        "(zeroplay pg --set), e.g. a3c.actors=1")
     parser.add_argument("--games", type=int, default=40,
                         help="Connect Four arena games per opponent (default 40)")
     parser.add_argument("--pons", type=Path, default=None,
@@ -186,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(f"training {method} for {args.minutes:g} minutes ...", file=sys.stderr,
               flush=True)
-        seconds = train(method, args.game, args.minutes, folder, args.iterations)
+        seconds = train(method, args.game, args.minutes, folder, args.iterations,
+                        tuple(args.settings))
         best = folder / "best.pt"
         if not best.exists():
             results[method] = {"seconds": seconds, "error": "no best.pt"}

@@ -7,7 +7,8 @@ core (``OMP_NUM_THREADS=1``; A3C's actors are processes of their own), stopped b
 its budget. Then ``best.pt`` (chosen by the run's own evaluations) is certified on games the
 run never saw: ``zeroplay eval``'s optimal-move rate and 1,000 games against a random player
 seeded apart from the run's (colours alternating; the policy is deterministic, so the games
-are independent draws of the random player's moves).
+are independent draws of the random player's moves), with the exact probability of losing to
+a random player beside them (every line enumerated).
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/pg_tictactoe_bar.py --methods ppo trpo \\
         --runs /tmp/bar [--seeds 0 1] [--set KEY=VALUE ...] \\
@@ -26,6 +27,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 from pg_compare import run_for  # benchmarks/: the script's own folder is on sys.path
 
 BUDGET_MINUTES = {"reinforce": 20.0, "a2c": 10.0, "a3c": 10.0, "ppo": 10.0, "trpo": 10.0}
@@ -67,8 +69,11 @@ def run_history(folder: Path) -> dict:
 
 
 def certify(checkpoint: Path) -> dict:
-    """``checkpoint``'s raw policy: optimal-move rate over the 4,520 positions, and W-D-L in
-    ``CERTIFY_GAMES`` games against a random player seeded ``CERTIFY_SEED``."""
+    """``checkpoint``'s raw policy: optimal-move rate over the 4,520 positions, W-D-L in
+    ``CERTIFY_GAMES`` games against a random player seeded ``CERTIFY_SEED``, and the exact
+    probabilities over every line of a random player (``zeroplay.evaluate.exact_random``:
+    a loss probability of 0 means it never loses, whatever its opponent plays)."""
+    from zeroplay.evaluate.exact_random import exact_match
     from zeroplay.evaluate.mistakes import evaluate_agent, load_positions
     from zeroplay.games import get_game
     from zeroplay.play.agents import RandomAgent, make_agent
@@ -78,9 +83,11 @@ def certify(checkpoint: Path) -> dict:
     raw = make_agent(str(checkpoint), game, seed=0, simulations=0)
     optimal = 1.0 - evaluate_agent(raw, load_positions(game)).overall.mistake_rate
     match = play_match(game, raw, RandomAgent(game, CERTIFY_SEED), CERTIFY_GAMES, seed=0)
+    exact = exact_match(game, lambda states: raw.act(np.arange(len(states)), states))
     return {"optimal_rate": round(optimal, 4),
             "against_random": {"wins": match.wins, "draws": match.draws,
                                "losses": match.losses},
+            "exact_against_random": exact,
             "met": meets_bar(optimal, match.losses)}
 
 
@@ -142,7 +149,9 @@ def main(argv: list[str] | None = None) -> int:
         vs = row["against_random"]
         print(f"{row['method']:10} seed {row['seed']}  {row['updates']} updates  "
               f"optimal {row['optimal_rate']:.1%}  vs random {vs['wins']}-{vs['draws']}-"
-              f"{vs['losses']}  {'met' if row['met'] else 'not met'}")
+              f"{vs['losses']}  exact loss probability "
+              f"{row['exact_against_random']['losses']:.3%}  "
+              f"{'met' if row['met'] else 'not met'}")
     return 0
 
 

@@ -37,6 +37,12 @@ OLD_ALGORITHM_DEFAULTS = {
 
 # What tic-tac-toe's recipes changed since, each for the bar of issue 38 (docs/PG.md).
 TICTACTOE_CHANGES = {
+    "a2c": {"iterations": 5500, "update": {"games_per_update": 64, "gae_lambda": 1.0},
+            "pool": {"random_opening": 6, "random_moves": 0.25},
+            "evaluation": {"random_games": 1000}},
+    "a3c": {"iterations": 10000, "update": {"gae_lambda": 1.0}, "a3c": {"games_per_gradient": 64},
+            "pool": {"random_opening": 6, "random_moves": 0.25},
+            "evaluation": {"random_games": 1000}},
     "reinforce": {"iterations": 8000, "update": {"games_per_update": 128, "learning_rate": 1e-2},
                   "pool": {"random_opening": 6, "random_moves": 0.25},
                   "evaluation": {"every": 50, "random_games": 1000}},

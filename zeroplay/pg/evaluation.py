@@ -40,6 +40,15 @@ class RawPolicyAgent(Agent):
                         value=float(values[0]))
 
 
+def exact_raw_policy_match(game: Game, net: PolicyValueNet) -> dict:
+    """The raw policy's exact win, draw and loss probabilities against uniformly random
+    moves, colours alternating (``exact_match``)."""
+    from zeroplay.evaluate.exact_random import exact_match
+
+    agent = RawPolicyAgent(game, net)
+    return exact_match(game, lambda states: agent.act(np.arange(len(states)), states))
+
+
 def _match(game: Game, net: PolicyValueNet, opponent: Agent, games: int, seed: int) -> dict:
     result = play_match(game, RawPolicyAgent(game, net), opponent, games,
                         opening_plies=0, seed=seed)
@@ -68,9 +77,11 @@ class PolicyEvaluation:
 
     @torch.no_grad()
     def measure(self, net: PolicyValueNet) -> dict:
-        """``vs_random`` and ``vs_perfect`` (W-D-L of the raw policy, colours alternating)
-        and ``optimal_rate`` (share of the labelled positions where the raw policy keeps
-        the best outcome: the game's default set, ``load_positions``). Against perfect play
+        """``vs_random`` and ``vs_perfect`` (W-D-L of the raw policy, colours alternating),
+        ``exact_vs_random`` where the game can be enumerated (the probabilities over every
+        line of a random opponent: ``zeroplay.evaluate.exact_random``) and
+        ``optimal_rate`` (share of the labelled positions where the raw policy keeps the
+        best outcome: the game's default set, ``load_positions``). Against perfect play
         only where the perfect player answers at once (``is_exhaustive``)."""
         c = self.config
         result: dict = {}
@@ -80,6 +91,8 @@ class PolicyEvaluation:
         if c.perfect_games and is_exhaustive(self.game):
             result["vs_perfect"] = _match(self.game, net, PerfectAgent(self.game, self.seed),
                                           c.perfect_games, self.seed)
+        if c.random_games and is_exhaustive(self.game):
+            result["exact_vs_random"] = exact_raw_policy_match(self.game, net)
         positions = self.positions()
         if positions is not None:
             from zeroplay.evaluate.mistakes import raw_network_mistake_rate
@@ -94,9 +107,15 @@ class PolicyEvaluation:
 def strength_key(evaluation: dict) -> float:
     """The number ``best.pt`` is chosen by: the optimal-move rate where there is one, else
     the score against random; less the share of the games lost to random (a policy that
-    loses to random is worse than its optimal-move rate says)."""
+    loses to random is worse than its optimal-move rate says). Where the game can be
+    enumerated the loss probability is exact, and any loss at all costs 1 more."""
     match = evaluation.get("vs_random", {})
     lost = match.get("losses", 0) / max(1, match.get("games", 0))
+    if "exact_vs_random" in evaluation:  # not a sample: every line of the random player
+        lost = float(evaluation["exact_vs_random"]["losses"])
+        # A policy that never loses, whatever its opponent plays, ranks above every one
+        # that can lose (the key is then below 0, a non-losing one's at least 0).
+        lost += 1.0 if lost > 0 else 0.0
     if "optimal_rate" in evaluation:
         return float(evaluation["optimal_rate"]) - lost
     return float(match.get("score", 0.0)) - lost

@@ -293,6 +293,8 @@ def summary_line(record: dict, target: int, elapsed: float, eta: float) -> str:
         match = evaluation.get(f"vs_{name}")
         if match:
             parts.append(f"{name} {match['wins']}-{match['draws']}-{match['losses']}")
+    if "exact_vs_random" in evaluation:
+        parts.append(f"loses to random {evaluation['exact_vs_random']['losses']:.2%}")
     if "optimal_rate" in evaluation:
         parts.append(f"optimal {evaluation['optimal_rate']:.1%}")
     parts.append(f"{runfolder.duration(elapsed)} ETA {runfolder.duration(eta)}")
