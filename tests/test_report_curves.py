@@ -84,7 +84,9 @@ def test_board_runs_are_drawn_side_by_side_per_method_and_seed(board_runs, drawn
         np.testing.assert_allclose(x, games)
         assert list(x) == [8, 16]  # 8 games an update
         np.testing.assert_allclose(y, optimal)
-        lost = [100 * r["evaluation"]["vs_random"]["losses"] / 2 for r in records]
+        # tic-tac-toe's evaluations hold the exact loss probability: drawn in place of the
+        # two sampled games'
+        lost = [100 * r["evaluation"]["exact_vs_random"]["losses"] for r in records]
         np.testing.assert_allclose(lost_by_games[labels[name]][1], lost)
         x, y = by_time[labels[name]]
         np.testing.assert_allclose(x, [r["elapsed"] / 60 for r in records])

@@ -56,8 +56,8 @@ class Curve:
     progress: np.ndarray
     minutes: np.ndarray | None
     values: np.ndarray
-    # board games: the share of the evaluation's games against random that the raw policy
-    # lost, at each point (NaN where none were played); None for CartPole
+    # board games: the share of its games against random that the raw policy lost at each
+    # evaluation (exact where the game was enumerated; NaN where none); None for CartPole
     lost: np.ndarray | None = None
 
 
@@ -129,10 +129,18 @@ def board_curve(run: RunKind) -> Curve:
         raise UserError(f"{run.folder}: no optimal-move rate in metrics.jsonl yet (no "
                         "evaluation, or a game without labelled positions)")
     values = np.array([records[i]["evaluation"]["optimal_rate"] for i in at], dtype=float)
-    matches = [records[i]["evaluation"].get("vs_random") or {} for i in at]
-    lost = np.array([m["losses"] / m["games"] if m.get("games") else np.nan for m in matches],
-                    dtype=float)
+    lost = np.array([_lost_to_random(records[i]["evaluation"]) for i in at], dtype=float)
     return Curve(run, games[at].astype(float), minutes[at], values, lost)
+
+
+def _lost_to_random(evaluation: dict) -> float:
+    """The share of games an evaluation lost to random: exact where the game was enumerated
+    (``exact_vs_random``), else its sample's; NaN where it played none."""
+    exact = evaluation.get("exact_vs_random")
+    if exact is not None:
+        return float(exact["losses"])
+    match = evaluation.get("vs_random") or {}
+    return match["losses"] / match["games"] if match.get("games") else np.nan
 
 
 def cartpole_curve(run: RunKind) -> Curve:
@@ -169,7 +177,7 @@ def cartpole_curve(run: RunKind) -> Curve:
 
 def plot_curves(curves: list[Curve], names: list[str], by_time: bool) -> Figure:
     """The curves on one figure, against wall time (``by_time``) or progress; a board game's
-    with a second panel below, the share of games each evaluation lost to random."""
+    with a second panel below: the share of games lost to random at each evaluation."""
     plt = pyplot()
     cartpole = curves[0].run.kind == CARTPOLE
     if cartpole:
@@ -196,11 +204,15 @@ def plot_curves(curves: list[Curve], names: list[str], by_time: bool) -> Figure:
         ax.set_ylabel(f"mean return, last {RETURN_WINDOW} episodes")
         ax.set_title(f"CartPole-v1: mean return against {against}")
     else:
-        ax.set_ylim(0, 100)
+        lowest = min(float(np.nanmin(curve.values)) for curve in curves)
+        ax.set_ylim(max(0.0, 10.0 * np.floor(10.0 * lowest) - 2.0), 100)
         ax.set_ylabel("optimal moves of the raw policy (%)")
         ax.set_title(f"{game}: the raw policy's optimal-move rate against {against}")
+        # linear up to 0.1%, logarithmic above: a policy that never loses sits on 0, and
+        # 0.1% and 20% both stay readable
+        axes[1].set_yscale("symlog", linthresh=0.1)
         axes[1].set_ylim(bottom=0)
-        axes[1].set_ylabel("games lost to random (%)")
+        axes[1].set_ylabel("games lost to random (%)\n(exact where enumerated)")
     ax.set_xlim(left=0)
     axes[-1].set_xlabel("wall time (minutes, each run's own clock)" if by_time else
                         "environment steps" if cartpole else
