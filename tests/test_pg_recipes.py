@@ -37,6 +37,8 @@ OLD_ALGORITHM_DEFAULTS = {
 
 # What tic-tac-toe's recipes changed since, each for the bar of issue 38 (docs/PG.md).
 TICTACTOE_CHANGES = {
+    "trpo": {"iterations": 1200, "pool": {"random_opening": 6, "random_moves": 0.25},
+             "evaluation": {"random_games": 1000}},
     "a2c": {"iterations": 5500, "update": {"games_per_update": 64, "gae_lambda": 1.0},
             "pool": {"random_opening": 6, "random_moves": 0.25},
             "evaluation": {"random_games": 1000}},
