@@ -321,6 +321,35 @@ def pg_tictactoe(records: Records) -> str:
                      "vs random (W-D-L)", "criterion"), rows)
 
 
+def pg_tictactoe_bar(records: Records) -> str:
+    """Each method against tic-tac-toe's bar (>= 95% optimal moves, no loss in 1,000 games
+    against random, within its budget): best.pt certified on games its run never saw."""
+    rows = []
+    for record in records["pg-tictactoe-bar"]:
+        for run in record["figures"]["methods"]:
+            label = f" ({record['label']})" if record.get("label") else ""
+            if "error" in run:
+                rows.append((f"`{run['method']}`{label}", run["seed"], "", "", "", "", "",
+                             run["error"], "", provenance(record)))
+                continue
+            exact = run["exact_against_random"]["losses"]
+            first = (f"update {run['first_met_update']:,}, {run['first_met_seconds'] / 60:.1f} min"
+                     if run["first_met_update"] else "never")
+            rows.append((
+                f"`{run['method']}`{label}", run["seed"],
+                f"{run['updates']:,} ({run['games_per_update']}), "
+                f"{run['budget_minutes']:g} min",
+                f"update {run['best_update']:,}, {run['best_seconds'] / 60:.1f} min",
+                f"{100 * run['optimal_rate']:.1f}%", wdl(run["against_random"]),
+                "0 (never loses)" if exact == 0 else f"{100 * exact:.3f}%",
+                "**met**" if run["met"] else "not met", first,
+                provenance(record)))
+    return markdown(("method", "seed", "updates (games each), budget", "best.pt",
+                     "optimal moves (of 4,520)", "vs random (W-D-L, fresh games)",
+                     "loses to random (exact, every line)", "bar",
+                     "the run's own evaluation first met it", "commit, date"), rows)
+
+
 def pg_tictactoe_5min(records: Records) -> str:
     """The AlphaZero loop and the policy-gradient methods at 5 minutes, tic-tac-toe."""
     rows = [(run["method"], f"{run['optimal_percent']:.1f}%", run["losses_to_random"])
@@ -339,6 +368,7 @@ def pg_connect4(records: Records) -> str:
                          f"{run['shipped300_optimal_percent']:.1f}%",
                          wdl(run["against_mcts200"]), wdl(run["against_mcts1000"]),
                          f"{pons} ({rate(pons, 1200)[0]})"))
+    rows.sort(key=lambda row: row[0].startswith("for scale"))  # the reference row last
     return markdown(("method (30 minutes, one core)", "updates", "best.pt at",
                      "shipped 300: optimal", "vs `mcts:200` (W-D-L)", "vs `mcts:1000` (W-D-L)",
                      "Pons raw mistakes (of 1,200)"), rows)
@@ -560,6 +590,7 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "actors-throughput": actors_throughput,
     "gating-noise": gating_noise,
     "pg-tictactoe": pg_tictactoe,
+    "pg-tictactoe-bar": pg_tictactoe_bar,
     "pg-tictactoe-5min": pg_tictactoe_5min,
     "pg-connect4": pg_connect4,
     "cartpole": cartpole,
