@@ -27,7 +27,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 from pg_compare import run_for  # benchmarks/: the script's own folder is on sys.path
 
 BUDGET_MINUTES = {"reinforce": 20.0, "a2c": 10.0, "a3c": 10.0, "ppo": 10.0, "trpo": 10.0}
@@ -73,7 +72,7 @@ def certify(checkpoint: Path) -> dict:
     ``CERTIFY_GAMES`` games against a random player seeded ``CERTIFY_SEED``, and the exact
     probabilities over every line of a random player (``zeroplay.evaluate.exact_random``:
     a loss probability of 0 means it never loses, whatever its opponent plays)."""
-    from zeroplay.evaluate.exact_random import exact_match
+    from zeroplay.evaluate.exact_random import exact_agent_match
     from zeroplay.evaluate.mistakes import evaluate_agent, load_positions
     from zeroplay.games import get_game
     from zeroplay.play.agents import RandomAgent, make_agent
@@ -83,7 +82,7 @@ def certify(checkpoint: Path) -> dict:
     raw = make_agent(str(checkpoint), game, seed=0, simulations=0)
     optimal = 1.0 - evaluate_agent(raw, load_positions(game)).overall.mistake_rate
     match = play_match(game, raw, RandomAgent(game, CERTIFY_SEED), CERTIFY_GAMES, seed=0)
-    exact = exact_match(game, lambda states: raw.act(np.arange(len(states)), states))
+    exact = exact_agent_match(game, raw)
     return {"optimal_rate": round(optimal, 4),
             "against_random": {"wins": match.wins, "draws": match.draws,
                                "losses": match.losses},

@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from zeroplay.evaluate.exact_random import exact_against_random, exact_match
+from zeroplay.evaluate.exact_random import (
+    exact_against_random,
+    exact_agent_match,
+    exact_match,
+)
 from zeroplay.games import TICTACTOE
 from zeroplay.net.network import NetworkConfig, PolicyValueNet
 from zeroplay.pg.config import EvaluationConfig
@@ -61,7 +65,7 @@ def test_exact_probabilities_match_sampled_games():
     torch.manual_seed(0)
     net = PolicyValueNet(TICTACTOE, NetworkConfig(blocks=0, channels=8, value_hidden=8)).eval()
     agent = RawPolicyAgent(TICTACTOE, net)
-    exact = exact_match(TICTACTOE, lambda states: agent.act(np.arange(len(states)), states))
+    exact = exact_agent_match(TICTACTOE, agent)
     games = 3000
     sampled = play_match(TICTACTOE, agent, RandomAgent(TICTACTOE, 3), games, seed=0)
     for key, count in (("wins", sampled.wins), ("losses", sampled.losses)):

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from zeroplay.games import Game
+from zeroplay.play.agents import Agent
 
 Choose = Callable[[np.ndarray], np.ndarray]  # states (n, state size) -> one action each
 
@@ -27,9 +28,6 @@ class ExactResult:
     wins: float
     draws: float
     losses: float
-
-    def as_dict(self) -> dict:
-        return {"wins": self.wins, "draws": self.draws, "losses": self.losses}
 
 
 def exact_against_random(game: Game, choose: Choose, player: int) -> ExactResult:
@@ -74,3 +72,8 @@ def exact_match(game: Game, choose: Choose) -> dict:
     both = {key: (getattr(first, key) + getattr(second, key)) / 2
             for key in ("wins", "draws", "losses")}
     return {**both, "losses_first": first.losses, "losses_second": second.losses}
+
+
+def exact_agent_match(game: Game, agent: Agent) -> dict:
+    """``exact_match`` of a deterministic agent (its ``act`` on a batch of states)."""
+    return exact_match(game, lambda states: agent.act(np.arange(len(states)), states))

@@ -43,10 +43,9 @@ class RawPolicyAgent(Agent):
 def exact_raw_policy_match(game: Game, net: PolicyValueNet) -> dict:
     """The raw policy's exact win, draw and loss probabilities against uniformly random
     moves, colours alternating (``exact_match``)."""
-    from zeroplay.evaluate.exact_random import exact_match
+    from zeroplay.evaluate.exact_random import exact_agent_match
 
-    agent = RawPolicyAgent(game, net)
-    return exact_match(game, lambda states: agent.act(np.arange(len(states)), states))
+    return exact_agent_match(game, RawPolicyAgent(game, net))
 
 
 def _match(game: Game, net: PolicyValueNet, opponent: Agent, games: int, seed: int) -> dict:
