@@ -53,14 +53,16 @@ def meets_bar(optimal: float, losses: int) -> bool:
 def run_history(folder: Path) -> dict:
     """From the run's metrics: its updates, the best save's update and time, and the first
     save whose own evaluation met the bar (on the run's evaluation games, not certified)."""
-    records = [json.loads(line) for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    from zeroplay.evaluate.report import read_metrics
+
+    records = read_metrics(folder)
     state = json.loads((folder / "state.json").read_text())
     saves = {r["iteration"]: r for r in records if "evaluation" in r}
     best = saves.get(state.get("best_iteration"), {})
     first = next((r for r in saves.values() if meets_bar(
         r["evaluation"].get("optimal_rate", 0.0), r["evaluation"]["vs_random"]["losses"])),
         None)
-    return {"updates": records[-1]["iteration"] if records else 0,
+    return {"updates": records[-1]["iteration"],
             "best_update": best.get("iteration"),
             "best_seconds": round(best["elapsed"], 1) if best else None,
             "first_met_update": first["iteration"] if first else None,
