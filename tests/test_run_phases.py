@@ -278,7 +278,8 @@ def folder_contents(folder: Path) -> dict:
 
     return {"files": sorted(str(p.relative_to(folder)) for p in folder.rglob("*")),
             "state": state, "metrics": metrics, "rows": rows,
-            "best": weights("best.pt"), "last": weights(f"gen_{state['iteration']:04d}.pt")}
+            "best": weights("best.pt"), "last": weights(f"gen_{state['iteration']:04d}.pt"),
+            "trained": weights(state["trained"]) if state.get("trained") else {}}
 
 
 def assert_same(a: dict, b: dict) -> None:
@@ -289,7 +290,8 @@ def assert_same(a: dict, b: dict) -> None:
     for i in a["rows"]:
         for name in Samples.field_names():
             assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
-    for which in ("best", "last"):
+    for which in ("best", "last", "trained"):
+        assert a[which].keys() == b[which].keys()
         for key, tensor in a[which].items():
             assert torch.equal(tensor, b[which][key]), (which, key)
 
@@ -318,6 +320,37 @@ def test_a_crash_at_any_write_resumes_to_the_same_folder(tmp_path, crash_at, poi
     assert_same(folder_contents(folder), uninterrupted[2])
     resumed.run(3)
     assert_same(folder_contents(folder), uninterrupted[3])
+
+
+AVERAGED = replace(TINY, training=replace(TINY.training, weight_average=0.9))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_averaged(tmp_path_factory) -> dict:
+    """The uninterrupted run with weight averaging, after iterations 2 and 3."""
+    folder = tmp_path_factory.mktemp("averaged") / "run"
+    run = start_selfplay_run(folder, AVERAGED)
+    run.run(2)
+    after_two = folder_contents(folder)
+    run.run(3)
+    return {2: after_two, 3: folder_contents(folder)}
+
+
+@pytest.mark.parametrize("point", ["saving:trained", "saving:optimizer", "saving:state",
+                                   "saving:cleanup"])
+def test_an_averaged_run_crashed_at_a_write_resumes_to_the_same_folder(
+        tmp_path, crash_at, point, uninterrupted_averaged):
+    """The trained weights are committed beside their average: a resumed run trains on from
+    them, as the uninterrupted one did."""
+    folder = tmp_path / "run"
+    crash_at(point, 2, lambda: start_selfplay_run(folder, AVERAGED).run(3))
+    resumed = Run.open(folder, "tictactoe", None, torch.device("cpu"), quiet=True,
+                       precision="float32")
+    resumed.run(3)
+    after = folder_contents(folder)
+    assert_same(after, uninterrupted_averaged[3])
+    assert after["state"]["trained"] == "trained_0003.pt"
+    assert [p for p in after["files"] if p.startswith("trained_")] == ["trained_0003.pt"]
 
 
 def test_kill_9_mid_save_then_resume_matches_an_uninterrupted_run(tmp_path, uninterrupted):

@@ -93,6 +93,11 @@ class TrainingConfig:
     # but noisy (one game; exploration moves late in it); the search value is less noisy
     # and exact where the solver proved the root.
     value_target_search_weight: float = setting(0.0, 0, 1)
+    # Above 0: the generation's network (the one that plays, is evaluated and is saved) is
+    # an exponential moving average of the trained weights with this decay a step
+    # (zeroplay.learn.averaging; 0.995: about the last 200 steps); training goes on from the
+    # trained weights. 0: the trained weights themselves.
+    weight_average: float = setting(0.0, 0, 1, open_high=True)
     augment: bool = True  # a random board symmetry for every sample
 
 

@@ -4,22 +4,24 @@ Files in the run folder (every one written to a temporary name, then renamed; NN
 iteration that wrote it):
 
 * ``config.toml``: the run configuration (``RunConfig``)
-* ``gen_NNNN.pt``: the network of each generation
+* ``gen_NNNN.pt``: the network of each generation (the one that plays)
 * ``optimizer_NNNN.pt``: optimiser state, so a resumed run trains on seamlessly
+* ``trained_NNNN.pt``: with weight averaging (``training.weight_average``), the trained
+  weights, which training goes on from (the generation holds their average)
 * ``samples/NNNN.npz``: each iteration's self-play samples (``zeroplay.learn.replay``)
 * ``metrics.jsonl``: one JSON object per iteration
 * ``state.json``: written last in each iteration, the commit point: it names the
-  optimiser file, the iterations in the replay window and the best generation, and a
-  resumed run reads only what it names (a newer file, from an iteration that never
-  committed, is ignored and overwritten)
+  optimiser file (and the trained weights' file), the iterations in the replay window and
+  the best generation, and a resumed run reads only what it names (a newer file, from an
+  iteration that never committed, is ignored and overwritten)
 * ``best.pt``: a copy of the best generation, refreshed after the commit (and on resume)
 * ``config_changes.jsonl``: the settings changed on resume with ``--override-config``, each
   with the iteration it was resumed at
 
 The lock, durable writes, commit and test hooks are ``zeroplay.learn.runfolder``'s, shared with
 ``zeroplay pg``'s run folders. The test hooks' points here: selfplay, training, gating, and
-saving:checkpoint / optimizer / samples / metrics / state / best / cleanup (and "saving",
-between the optimiser and the samples).
+saving:checkpoint / trained / optimizer / samples / metrics / state / best / cleanup (and
+"saving", between the optimiser and the samples).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from zeroplay.evaluate.mistakes import load_positions, raw_network_mistake_rate
 from zeroplay.games import Game, get_game
 from zeroplay.learn import runfolder
 from zeroplay.learn.actors import ActorBackend, ActorSettings, actor_summary, merge_deliveries
+from zeroplay.learn.averaging import WeightAverage
 from zeroplay.learn.backends import make_actors
 from zeroplay.learn.config import (
     GatingConfig,
@@ -111,7 +114,8 @@ class Run:
         self.dtype = compute_dtype(device, precision)
         self.quiet = quiet
         self.state = {"iteration": 0, "best_generation": 0, "training_step": 0,
-                      "elo": {"0": 0.0}, "optimizer": None, "wall_seconds": 0.0}
+                      "elo": {"0": 0.0}, "optimizer": None, "trained": None,
+                      "wall_seconds": 0.0}
         self.metrics: list[dict] = []
         self._target: int | None = None  # the iteration run() goes to, for progress bars
         self._positions = None  # the labelled positions of the ground truth, once loaded
@@ -175,6 +179,9 @@ class Run:
         if self.state["optimizer"]:
             runfolder.require_file(self.folder, self.state["optimizer"], "the optimiser state",
                                    RunError)
+        if self.state.get("trained"):
+            runfolder.require_file(self.folder, self.state["trained"], "the trained weights",
+                                   RunError)
         done = self.state["iteration"]
         self.metrics = runfolder.read_jsonl(self.folder / runfolder.METRICS_FILE, up_to=done)
         if "replay" in self.state:
@@ -228,7 +235,9 @@ class Run:
         started = time.perf_counter()
         samples, play_stats, actors = self._self_play(iteration, seed)
         self.buffer.add(iteration, samples)
-        optimizer, train_stats, train_seconds = self._train(latest, iteration, rng)
+        # With weight averaging the new generation (the average) is not what trains on.
+        latest, trained, optimizer, train_stats, train_seconds = self._train(latest, iteration,
+                                                                             rng)
         arena_start = time.perf_counter()
         gating = self._gate(latest, best, iteration, seed)
         evaluation = self._evaluate(latest, iteration)
@@ -286,7 +295,7 @@ class Run:
             "wall_seconds": self.clock.seconds(),
         }
         with runfolder.interrupts_deferred():
-            self._commit(record, latest, optimizer, elo)
+            self._commit(record, latest, trained, optimizer, elo)
         return record
 
     def _self_play(self, iteration: int, seed: int):
@@ -341,19 +350,34 @@ class Run:
             self._actors = None
 
     def _train(self, latest: PolicyValueNet, iteration: int, rng: np.random.Generator):
-        """Training continues from the latest network, with the optimiser state committed
-        with it."""
+        """Training continues from the trained weights committed last (the latest network
+        itself without weight averaging), with the optimiser state committed with them.
+        Returns the new generation's network (the average, with weight averaging), the
+        trained one (the same network without), the optimiser, the statistics and the
+        seconds."""
         cfg = self.config.training
-        optimizer = make_optimizer(latest, cfg)
+        trained = latest
+        if self.state.get("trained"):
+            trained, _ = load_checkpoint(self.folder / self.state["trained"], self.game,
+                                         self.device)
+        optimizer = make_optimizer(trained, cfg)
         if self.state["optimizer"] and (self.folder / self.state["optimizer"]).exists():
             optimizer.load_state_dict(torch.load(self.folder / self.state["optimizer"],
                                                  map_location=self.device, weights_only=True))
+        average = (WeightAverage(latest, cfg.weight_average, self.state["training_step"])
+                   if cfg.weight_average else None)
         started = time.perf_counter()
         runfolder.reached("training", iteration)
         with self._bar(cfg.steps_per_iteration, f"{self._label(iteration)} training") as bar:
-            stats = train(latest, optimizer, self.game, self.buffer.training, cfg, iteration,
-                          rng, on_step=lambda: bar.update(1), dtype=self.dtype)
-        return optimizer, stats, time.perf_counter() - started
+            def after_step() -> None:
+                if average is not None:
+                    average.update(trained)
+                bar.update(1)
+
+            stats = train(trained, optimizer, self.game, self.buffer.training, cfg, iteration,
+                          rng, on_step=after_step, dtype=self.dtype)
+        generation = average.network if average is not None else trained
+        return generation, trained, optimizer, stats, time.perf_counter() - started
 
     def _gate(self, latest: PolicyValueNet, best: PolicyValueNet, iteration: int,
               seed: int) -> MatchResult | None:
@@ -419,7 +443,8 @@ class Run:
         return result
 
     # ---- the commit ---------------------------------------------------------------------
-    def _commit(self, record: dict, latest: PolicyValueNet, optimizer, elo: dict) -> None:
+    def _commit(self, record: dict, latest: PolicyValueNet, trained: PolicyValueNet,
+                optimizer, elo: dict) -> None:
         """Write the iteration's own files, then ``state.json`` naming them: the commit. A
         crash before it leaves the last committed iteration as it was; after it, the
         resumed run redoes what follows (``_after_commit``)."""
@@ -427,6 +452,12 @@ class Run:
         runfolder.reached("saving:checkpoint", iteration)
         save_checkpoint(self._checkpoint(iteration), latest, iteration,
                         record["training_steps"], extra={"elo": record["elo"]})
+        trained_name = None
+        if trained is not latest:
+            runfolder.reached("saving:trained", iteration)
+            trained_name = f"trained_{iteration:04d}.pt"
+            save_checkpoint(self.folder / trained_name, trained, iteration,
+                            record["training_steps"])
         runfolder.reached("saving:optimizer", iteration)
         optimizer_name = f"optimizer_{iteration:04d}.pt"
         optimizer_bytes = io.BytesIO()
@@ -442,7 +473,8 @@ class Run:
         runfolder.reached("saving:state", iteration)
         state = {"iteration": iteration, "best_generation": record["best_generation"],
                  "training_step": record["training_steps"], "elo": elo,
-                 "optimizer": optimizer_name, "replay": self.buffer.state(),
+                 "optimizer": optimizer_name, "trained": trained_name,
+                 "replay": self.buffer.state(),
                  "wall_seconds": record["wall_seconds"]}
         runfolder.commit(self.folder, state)
         self.state, self.metrics = state, metrics
@@ -455,8 +487,8 @@ class Run:
         pre-versioning ``optimizer.pt`` and ``replay.npz``, temporary files)."""
         self._publish_best(self.state["best_generation"])
         runfolder.reached("saving:cleanup", self.iteration)
-        runfolder.remove_files_not_named(self.folder, ("optimizer*.pt",),
-                                         {self.state["optimizer"]})
+        runfolder.remove_files_not_named(self.folder, ("optimizer*.pt", "trained_*.pt"),
+                                         {self.state["optimizer"], self.state.get("trained")})
         if "replay" in self.state:
             self.buffer.remove_stale_files(self.folder)
             legacy = self.folder / "replay.npz"
