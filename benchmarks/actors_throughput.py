@@ -7,11 +7,12 @@ same run, one after another, each from scratch in a fresh folder.
 
 For every mode: the wall time of the whole command (process start to exit, Ray's start
 included), positions made (self-play samples) and used (drawn for training) a second over
-the iterations, the actors' own positions a second, and the final network's raw mistakes
-on the game's labelled positions. For tic-tac-toe, also the raw policy against ``perfect``
-over 200 games. Run from the repository root with ``PYTHONPATH=.``; run nothing else
-heavy meanwhile. ``--record PATH`` appends the runs as a record (docs/results/README.md);
-the figures are in docs/RESULTS.md, "Actors".
+the iterations and made in the steady state (iterations 2 to N-1), the actors' own
+positions a second, and the final network's raw mistakes on the game's labelled positions.
+For tic-tac-toe, also the raw policy against ``perfect`` over 200 games. Run from the
+repository root with ``PYTHONPATH=.``; run nothing else heavy meanwhile. ``--record PATH``
+appends the runs as a record (docs/results/README.md); the figures are in docs/RESULTS.md,
+"Actors".
 """
 
 from __future__ import annotations
@@ -31,6 +32,17 @@ from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.util.errors import UserError
 
 MODES = {"inprocess": [], "workers": ["--workers", "{n}"], "ray": ["--ray", "--workers", "{n}"]}
+
+
+def steady_rate(metrics: list[dict]) -> float | None:
+    """Positions made a second over iterations 2 to N-1: without the first (processes
+    starting, compiled code loading) and the last (remote actors have no next iteration to
+    play while the learner trains); None below 4 iterations."""
+    middle = metrics[1:-1]
+    if len(middle) < 2:
+        return None
+    return (sum(m["selfplay"]["positions"] for m in middle)
+            / sum(m["seconds"]["total"] for m in middle))
 
 
 def run_mode(mode: str, args: argparse.Namespace, folder: Path) -> dict:
@@ -55,6 +67,7 @@ def run_mode(mode: str, args: argparse.Namespace, folder: Path) -> dict:
     result = {"mode": mode, "wall_seconds": wall, "iterations": len(metrics),
               "games": sum(m["selfplay"]["games"] for m in metrics),
               "made_per_second": made / seconds, "used_per_second": used / seconds,
+              "steady_made_per_second": steady_rate(metrics),
               "actor_positions_per_second": (sum(actor_rates) / len(actor_rates)
                                              if actor_rates else None),
               "ground_truth": metrics[-1]["ground_truth"]}
@@ -89,6 +102,7 @@ def actors_record(results: list[dict], game: str, learner_threads: int, workers:
                      "wall_seconds": result["wall_seconds"], "games": result["games"],
                      "iterations": result["iterations"],
                      "made_per_second": result["made_per_second"],
+                     "steady_made_per_second": result["steady_made_per_second"],
                      "used_per_second": result["used_per_second"],
                      "per_actor": result["actor_positions_per_second"],
                      "result": "; ".join(outcome)})

@@ -219,13 +219,29 @@ def test_actors_throughput_records_its_runs() -> None:
 
     module = load_benchmark("actors_throughput")
     result = {"mode": "workers", "wall_seconds": 60.04, "iterations": 40, "games": 12864,
-              "made_per_second": 1718.4, "used_per_second": 9366.2,
-              "actor_positions_per_second": 915.3,
+              "made_per_second": 1718.4, "steady_made_per_second": 1650.2,
+              "used_per_second": 9366.2, "actor_positions_per_second": 915.3,
               "ground_truth": {"positions": 4520, "mistakes": 0},
               "vs_perfect": {"wins": 0, "draws": 200, "losses": 0}}
     record = module.actors_record([result], game="tictactoe", learner_threads=1, workers=2)
-    assert ("| tictactoe, `--workers 2` | 1 | 60.0 s | 12,864 | 1,718 | 9,366 | 915 | "
-            "0 of 4,520 raw mistakes; 0-200-0 against `perfect` |") in table_of(record)
+    row = next(line for line in table_of(record).splitlines()
+               if line.startswith("| tictactoe, `--workers 2` | "))  # then this machine
+    assert row.endswith("| 1 | 60.0 s | 12,864 | 1,718 | 1,650 | 9,366 | 915 | "
+                        "0 of 4,520 raw mistakes; 0-200-0 against `perfect` |")
+
+
+def test_the_steady_rate_leaves_out_the_first_and_last_iterations() -> None:
+    from tests.benchmark_script import load_benchmark
+
+    module = load_benchmark("actors_throughput")
+
+    def iteration(positions: int, seconds: float) -> dict:
+        return {"selfplay": {"positions": positions}, "seconds": {"total": seconds}}
+
+    metrics = [iteration(100, 100.0), iteration(300, 2.0), iteration(500, 3.0),
+               iteration(100, 50.0)]
+    assert module.steady_rate(metrics) == 800 / 5.0
+    assert module.steady_rate(metrics[:3]) is None
 
 
 def test_bench_records_its_selfplay_rows() -> None:

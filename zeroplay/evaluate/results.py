@@ -282,14 +282,18 @@ def actors_throughput(records: Records) -> str:
     """The same run in-process, with local actor processes and with Ray actors."""
     rows = []
     for record in records["actors-throughput"]:
+        machine = record["machine"]["model"].split(" (")[0]
         for run in record["figures"]["runs"]:
-            rows.append((run["run"], run["learner_threads"], f"{run['wall_seconds']:.1f} s",
-                         count(run["games"]), count(round(run["made_per_second"])),
+            steady = run.get("steady_made_per_second")
+            rows.append((run["run"], machine, run["learner_threads"],
+                         f"{run['wall_seconds']:.1f} s", count(run["games"]),
+                         count(round(run["made_per_second"])),
+                         "-" if steady is None else count(round(steady)),
                          count(round(run["used_per_second"])),
                          "-" if run.get("per_actor") is None else count(round(run["per_actor"])),
                          run.get("result", "")))
-    return markdown(("run", "learner threads", "wall (whole command)", "games", "made", "used",
-                     "per actor", "result"), rows)
+    return markdown(("run", "machine", "learner threads", "wall (whole command)", "games",
+                     "made", "made, steady", "used", "per actor", "result"), rows)
 
 
 def gating_noise(records: Records) -> str:
