@@ -486,6 +486,31 @@ def recipe_ablation(records: Records) -> str:
                      "B-H", "M-E", "M-M", "E-E", "overall (of 1,200)"), rows)
 
 
+def raw_ablation(records: Records) -> str:
+    """Raw networks on the same positions, each against the record's first (paired)."""
+    rows = []
+    for record in records["raw-ablation"]:
+        sets, reference = record["figures"]["sets"], record["figures"]["reference"]
+        for network in record["sample"]["networks"]:
+            cells = []
+            for name in ("tune", "pons", "certify"):
+                entry = sets[name]
+                mistakes = entry["mistakes"][network]
+                share, interval = rate(mistakes, entry["positions"])
+                cells.append(f"{mistakes} ({share}, {interval})")
+            for name in ("pons", "certify"):
+                pair = sets[name]["pairs"].get(network)
+                cells.append("reference" if network == reference else
+                             f"{pair['only_reference']} / {pair['only_this']}, "
+                             f"p = {pair['p']:.2g}")
+            rows.append((record["label"], network, *cells, provenance(record)))
+    return markdown(("comparison", "network", "tune: Pons' first 200 a set, all (of 1,200)",
+                     "pons: all of his, all counted (of 5,690)",
+                     "certify (of 1,200 mistake-possible)",
+                     "pons: only the reference erred / only this", "certify: the same",
+                     "commit, date"), rows)
+
+
 def shipped_set(records: Records) -> str:
     """Each network on the 300 positions ``zeroplay eval`` ships, at its defaults and raw."""
     rows = []
@@ -604,6 +629,7 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "head-to-head": head_to_head,
     "search-settings": search_settings,
     "recipe-ablation": recipe_ablation,
+    "raw-ablation": raw_ablation,
     "shipped-set": shipped_set,
     "tictactoe-defaults": tictactoe_defaults,
     "othello6-matches": othello6_matches,

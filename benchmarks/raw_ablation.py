@@ -1,0 +1,136 @@
+"""Raw networks side by side on the same Connect Four positions: each network's mistakes with
+Wilson intervals and, against the first network named, McNemar's exact test over the
+positions where only one of the two erred (paired, so far more sensitive than comparing
+two rates).
+
+    PYTHONPATH=. python benchmarks/raw_ablation.py --pons ../shared/benchmarks/connect4-pons/labels
+        NAME=CHECKPOINT [NAME=CHECKPOINT ...] [--label TEXT] [--record FILE]
+
+The position sets, every one with the raw network's move (``--sims 0``):
+
+* ``tune``: Pons' first 200 positions of each of his six sets, every position counted
+  (AlphaZero.jl's denominator; the recipe-ablation table's measure);
+* ``pons``: all 5,690 of his positions, every one counted (``tune`` among them): the set
+  that decides an ablation;
+* ``certify``: the shipped certification set (1,200 mistake-possible positions none of
+  his, seen by no tuning): what the decision is checked on.
+
+``--record FILE`` appends a record (experiment ``raw-ablation``; docs/results/README.md),
+shown in docs/RESULTS.md, "Weight averaging".
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from zeroplay.evaluate.mistakes import network_moves, range_positions, read_positions
+from zeroplay.evaluate.records import make_record, write_record
+from zeroplay.games import get_game
+from zeroplay.net.checkpoint import load_checkpoint
+from zeroplay.net.network import NetworkEvaluator
+from zeroplay.util.errors import UserError
+from zeroplay.util.stats import mcnemar_exact, wilson_interval
+
+SETS = ("tune", "pons", "certify")
+
+
+def position_sets(pons: Path) -> dict:
+    game = get_game("connect4")
+    every = read_positions(game, [pons])
+    return {"tune": every.head(200), "pons": every, "certify": range_positions(game, "certify")}
+
+
+def mistakes_of(checkpoint: str, positions) -> np.ndarray:
+    """Per position, whether the raw network's move loses the position's best outcome."""
+    game = positions.game
+    net, _ = load_checkpoint(checkpoint, game)
+    chosen = network_moves(NetworkEvaluator(net, precision="float32"), game, positions)
+    return ~positions.keeps[np.arange(len(positions)), chosen]
+
+
+def compare(networks: dict[str, str], sets: dict) -> dict:
+    """Each set's size, each network's mistakes on it (and, on ``tune``, by Pons set), and
+    the pairs against the first network."""
+    figures: dict = {"sets": {}, "tune_by_pons_set": {}}
+    reference = next(iter(networks))
+    for name, positions in sets.items():
+        errs = {label: mistakes_of(path, positions) for label, path in networks.items()}
+        entry = {"positions": len(positions),
+                 "mistakes": {label: int(e.sum()) for label, e in errs.items()},
+                 "pairs": {}}
+        for label, e in errs.items():
+            if label == reference:
+                continue
+            only_reference = int((errs[reference] & ~e).sum())
+            only_this = int((e & ~errs[reference]).sum())
+            entry["pairs"][label] = {"only_reference": only_reference, "only_this": only_this,
+                                     "p": mcnemar_exact(only_reference, only_this)}
+        figures["sets"][name] = entry
+        if name == "tune":
+            for label, e in errs.items():
+                figures["tune_by_pons_set"][label] = {
+                    set_name: int(e[positions.set_index == index].sum())
+                    for index, set_name in enumerate(positions.set_names)}
+    figures["reference"] = reference
+    return figures
+
+
+def report(figures: dict) -> str:
+    lines = []
+    for name, entry in figures["sets"].items():
+        lines.append(f"{name}: {entry['positions']:,} positions")
+        for label, mistakes in entry["mistakes"].items():
+            low, high = wilson_interval(mistakes, entry["positions"])
+            line = (f"  {label:24s} {mistakes:5d} ({mistakes / entry['positions']:.2%}, "
+                    f"{low:.2%}-{high:.2%})")
+            pair = entry["pairs"].get(label)
+            if pair:
+                line += (f"  vs {figures['reference']}: {pair['only_reference']} fixed, "
+                         f"{pair['only_this']} new, McNemar p = {pair['p']:.3g}")
+            lines.append(line)
+    return "\n".join(lines)
+
+
+def parse_networks(specs: list[str]) -> dict[str, str]:
+    networks = {}
+    for spec in specs:
+        label, sep, path = spec.partition("=")
+        if not sep or not label or not path:
+            raise UserError(f"{spec!r}: give each network as NAME=CHECKPOINT")
+        if label in networks:
+            raise UserError(f"{label!r} is named twice")
+        networks[label] = path
+    if len(networks) < 2:
+        raise UserError("name at least two networks: the first is the reference")
+    return networks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("networks", nargs="+", metavar="NAME=CHECKPOINT")
+    parser.add_argument("--pons", required=True, type=Path,
+                        help="the folder of Pons' label files (his six sets)")
+    parser.add_argument("--label", default="", help="what the record compares")
+    parser.add_argument("--record", default=None, help="append a record to this file")
+    args = parser.parse_args()
+    try:
+        networks = parse_networks(args.networks)
+        figures = compare(networks, position_sets(args.pons))
+    except UserError as error:
+        raise SystemExit(str(error)) from None
+    print(report(figures))
+    if args.record:
+        sample = {"raw": "the most probable legal move of each network's policy",
+                  "sets": {"tune": "Pons' first 200 of each set, all counted",
+                           "pons": "all of Pons' positions, all counted",
+                           "certify": "the shipped certification set, mistake-possible"},
+                  "networks": networks}
+        write_record(Path(args.record), make_record("raw-ablation", figures, sample,
+                                                    label=args.label))
+
+
+if __name__ == "__main__":
+    main()
