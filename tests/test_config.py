@@ -48,6 +48,7 @@ BAD_VALUES = {
     ("selfplay", "full_search_fraction"): 0.0,
     ("selfplay", "cheap_simulations"): 0,
     ("training", "value_target_search_weight"): "nan",
+    ("training", "weight_average"): 1.0,  # a decay of 1 would never move
     ("gating", "games"): -1,
     ("gating", "simulations"): 0,
     ("gating", "threshold"): 1.2,
