@@ -26,38 +26,43 @@ from pathlib import Path
 
 import numpy as np
 
-from zeroplay.evaluate.mistakes import network_moves, range_positions, read_positions
+from zeroplay.evaluate.mistakes import (
+    Evaluation,
+    PositionSet,
+    network_moves,
+    range_positions,
+    read_positions,
+)
 from zeroplay.evaluate.records import make_record, write_record
 from zeroplay.games import get_game
 from zeroplay.net.checkpoint import load_checkpoint
-from zeroplay.net.network import NetworkEvaluator
+from zeroplay.net.network import NetworkEvaluator, PolicyValueNet
 from zeroplay.util.errors import UserError
 from zeroplay.util.stats import mcnemar_exact, wilson_interval
 
-SETS = ("tune", "pons", "certify")
 
-
-def position_sets(pons: Path) -> dict:
+def position_sets(pons: Path) -> dict[str, PositionSet]:
     game = get_game("connect4")
     every = read_positions(game, [pons])
     return {"tune": every.head(200), "pons": every, "certify": range_positions(game, "certify")}
 
 
-def mistakes_of(checkpoint: str, positions) -> np.ndarray:
+def mistakes_of(net: PolicyValueNet, positions: PositionSet) -> np.ndarray:
     """Per position, whether the raw network's move loses the position's best outcome."""
-    game = positions.game
-    net, _ = load_checkpoint(checkpoint, game)
-    chosen = network_moves(NetworkEvaluator(net, precision="float32"), game, positions)
-    return ~positions.keeps[np.arange(len(positions)), chosen]
+    evaluator = NetworkEvaluator(net, precision="float32")
+    chosen = network_moves(evaluator, positions.game, positions)
+    return Evaluation("network", positions, chosen, 0.0).mistakes
 
 
-def compare(networks: dict[str, str], sets: dict) -> dict:
+def compare(networks: dict[str, str], sets: dict[str, PositionSet]) -> dict:
     """Each set's size, each network's mistakes on it (and, on ``tune``, by Pons set), and
     the pairs against the first network."""
     figures: dict = {"sets": {}, "tune_by_pons_set": {}}
     reference = next(iter(networks))
+    game = get_game("connect4")
+    nets = {label: load_checkpoint(path, game)[0] for label, path in networks.items()}
     for name, positions in sets.items():
-        errs = {label: mistakes_of(path, positions) for label, path in networks.items()}
+        errs = {label: mistakes_of(net, positions) for label, net in nets.items()}
         entry = {"positions": len(positions),
                  "mistakes": {label: int(e.sum()) for label, e in errs.items()},
                  "pairs": {}}
