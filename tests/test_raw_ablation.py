@@ -1,0 +1,40 @@
+"""benchmarks/raw_ablation.py: the shipped network's raw mistakes on the certification set
+are the figure its record holds, and the pairs add up."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from benchmark_script import load_benchmark
+
+from zeroplay.evaluate.mistakes import range_positions
+from zeroplay.games import get_game
+from zeroplay.net.checkpoint import save_checkpoint
+from zeroplay.net.network import NetworkConfig, PolicyValueNet
+from zeroplay.util.errors import UserError
+
+
+def test_the_shipped_network_errs_as_recorded_and_the_pairs_add_up(tmp_path):
+    module = load_benchmark("raw_ablation")
+    game = get_game("connect4")
+    torch.manual_seed(0)
+    untrained = tmp_path / "untrained.pt"
+    save_checkpoint(untrained, PolicyValueNet(game, NetworkConfig(blocks=1, channels=8)), 0, 0)
+    sets = {"certify": range_positions(game, "certify")}
+    figures = module.compare({"shipped": "connect4", "untrained": str(untrained),
+                              "again": "connect4"}, sets)
+    entry = figures["sets"]["certify"]
+    # docs/RESULTS.md, "Strength of the shipped Connect Four network": raw, certify, 120.
+    assert entry["positions"] == 1200 and entry["mistakes"]["shipped"] == 120
+    assert entry["mistakes"]["untrained"] > 300
+    pair = entry["pairs"]["untrained"]
+    assert (pair["only_this"] - pair["only_reference"]
+            == entry["mistakes"]["untrained"] - entry["mistakes"]["shipped"])
+    assert pair["p"] < 1e-6
+    assert entry["pairs"]["again"] == {"only_reference": 0, "only_this": 0, "p": 1.0}
+
+
+@pytest.mark.parametrize("specs", [["a=x.pt"], ["a=x.pt", "b"], ["a=x.pt", "a=y.pt"]])
+def test_network_lists_it_refuses_say_why(specs):
+    with pytest.raises(UserError):
+        load_benchmark("raw_ablation").parse_networks(specs)
