@@ -114,6 +114,11 @@ def score_interval(result: dict) -> tuple[int, float, float, float, float]:
     return games, independent, score, low, high
 
 
+def machine_name(record: dict) -> str:
+    """The record's machine without its parenthesised details, for a table cell."""
+    return record["machine"]["model"].split(" (")[0]
+
+
 def provenance(record: dict) -> str:
     """Commit and date, for a table's last column."""
     return f"{record['commit'][:7]}, {record['date'][:10]}"
@@ -282,7 +287,7 @@ def actors_throughput(records: Records) -> str:
     """The same run in-process, with local actor processes and with Ray actors."""
     rows = []
     for record in records["actors-throughput"]:
-        machine = record["machine"]["model"].split(" (")[0]
+        machine = machine_name(record)
         for run in record["figures"]["runs"]:
             steady = run.get("steady_made_per_second")
             rows.append((run["run"], machine, run["learner_threads"],
@@ -441,7 +446,7 @@ def precision(records: Records) -> str:
 def head_to_head(records: Records) -> str:
     """Connect Four networks against each other, both at their defaults."""
     rows = [(record["label"], *match_cells(record["figures"]), record["sample"]["games"],
-             record["machine"]["model"].split(" (")[0], provenance(record))
+             machine_name(record), provenance(record))
             for record in records["head-to-head"]]
     return markdown(("match (A against B)", "A's W-D-L", "score", "Elo (95%)", "games",
                      "machine", "commit, date"), rows)
@@ -476,7 +481,7 @@ def recipe_ablation(records: Records) -> str:
         total = sum(mistakes.values())
         machine = record["machine"]
         rows.append((record["label"],
-                     "; ".join(filter(None, (machine["model"].split(" (")[0],
+                     "; ".join(filter(None, (machine_name(record),
                                              machine.get("note")))),
                      figures.get("iterations", "-"),
                      count(figures["positions"]) if "positions" in figures else "-",
