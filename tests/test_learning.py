@@ -153,6 +153,18 @@ def test_a_run_warns_only_where_the_automatic_choice_left_a_cpu_in_float32():
     assert precision_note(gpu, torch.float32, "auto") is None  # a GPU's own reasons
 
 
+def test_the_start_line_counts_actors_in_the_singular_and_plural():
+    from zeroplay.cli.selfplay import _where
+    from zeroplay.learn.actors import ActorSettings
+
+    assert _where(ActorSettings()) == ""  # in-process
+    assert "on 1 actor process (" in _where(ActorSettings(workers=1))
+    assert "on 2 actor processes (" in _where(ActorSettings(workers=2))
+    assert "on 1 Ray actor (a local Ray" in _where(ActorSettings(workers=1, ray=""))
+    assert "on 3 Ray actors (ray://head" in _where(ActorSettings(workers=3, ray="ray://head"))
+    assert "on one Ray actor per CPU" in _where(ActorSettings(ray=""))
+
+
 def test_bfloat16_evaluator_agrees_with_float32():
     torch.manual_seed(3)
     net = PolicyValueNet(CONNECT4, NetworkConfig(blocks=2, channels=16, value_hidden=16))

@@ -93,12 +93,18 @@ def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> 
     return None
 
 
+def _plural(count: int, noun: str) -> str:
+    return noun if count == 1 else noun + ("es" if noun.endswith("s") else "s")
+
+
 def _where(actors: ActorSettings) -> str:
     if actors.ray is not None:
-        return (f"; self-play on {actors.workers or 'one per CPU'} Ray actors "
-                f"({actors.ray or 'a local Ray'}, device {actors.device})")
+        count = (f"{actors.workers} Ray {_plural(actors.workers, 'actor')}" if actors.workers
+                 else "one Ray actor per CPU")
+        return f"; self-play on {count} ({actors.ray or 'a local Ray'}, device {actors.device})"
     if actors.workers:
-        return f"; self-play on {actors.workers} actor processes (device {actors.device})"
+        return (f"; self-play on {actors.workers} actor "
+                f"{_plural(actors.workers, 'process')} (device {actors.device})")
     return ""
 
 
