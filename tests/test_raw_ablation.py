@@ -3,6 +3,7 @@ are the figure its record holds, and the pairs add up."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from benchmark_script import load_benchmark
@@ -38,3 +39,26 @@ def test_the_shipped_network_errs_as_recorded_and_the_pairs_add_up(tmp_path):
 def test_network_lists_it_refuses_say_why(specs):
     with pytest.raises(UserError):
         load_benchmark("raw_ablation").parse_networks(specs)
+
+
+def test_agents_compare_on_the_same_positions_with_each_category_counted(tmp_path):
+    module = load_benchmark("raw_ablation")
+    game = get_game("connect4")
+    torch.manual_seed(0)
+    untrained = tmp_path / "untrained.pt"
+    save_checkpoint(untrained, PolicyValueNet(game, NetworkConfig(blocks=1, channels=8)), 0, 0)
+    every_twentieth = range_positions(game, "certify").take(np.arange(0, 1200, 20))
+    figures = module.compare({"shipped": "connect4", "untrained": str(untrained),
+                              "again": "connect4"}, {"certify": every_twentieth}, sims=16)
+    entry = figures["sets"]["certify"]
+    assert entry["positions"] == 60
+    assert entry["mistakes"]["untrained"] > entry["mistakes"]["shipped"]
+    pair = entry["pairs"]["untrained"]
+    assert (pair["only_this"] - pair["only_reference"]
+            == entry["mistakes"]["untrained"] - entry["mistakes"]["shipped"])
+    # The same network's agent at the same seed searches alike: no discordant pairs.
+    assert entry["pairs"]["again"] == {"only_reference": 0, "only_this": 0, "p": 1.0}
+    by_set = figures["certify_by_set"]
+    assert set(by_set["shipped"]) == set(every_twentieth.set_names) and len(by_set["shipped"]) == 6
+    for label, mistakes in entry["mistakes"].items():
+        assert sum(by_set[label].values()) == mistakes
