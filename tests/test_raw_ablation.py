@@ -15,15 +15,20 @@ from zeroplay.net.network import NetworkConfig, PolicyValueNet
 from zeroplay.util.errors import UserError
 
 
+def three_networks(folder) -> dict[str, str]:
+    """The shipped network, an untrained one, and the shipped one again."""
+    torch.manual_seed(0)
+    untrained = folder / "untrained.pt"
+    save_checkpoint(untrained, PolicyValueNet(get_game("connect4"),
+                                              NetworkConfig(blocks=1, channels=8)), 0, 0)
+    return {"shipped": "connect4", "untrained": str(untrained), "again": "connect4"}
+
+
 def test_the_shipped_network_errs_as_recorded_and_the_pairs_add_up(tmp_path):
     module = load_benchmark("raw_ablation")
     game = get_game("connect4")
-    torch.manual_seed(0)
-    untrained = tmp_path / "untrained.pt"
-    save_checkpoint(untrained, PolicyValueNet(game, NetworkConfig(blocks=1, channels=8)), 0, 0)
     sets = {"certify": range_positions(game, "certify")}
-    figures = module.compare({"shipped": "connect4", "untrained": str(untrained),
-                              "again": "connect4"}, sets)
+    figures = module.compare(three_networks(tmp_path), sets)
     entry = figures["sets"]["certify"]
     # docs/RESULTS.md, "Strength of the shipped Connect Four network": raw, certify, 120.
     assert entry["positions"] == 1200 and entry["mistakes"]["shipped"] == 120
@@ -44,12 +49,8 @@ def test_network_lists_it_refuses_say_why(specs):
 def test_agents_compare_on_the_same_positions_with_each_category_counted(tmp_path):
     module = load_benchmark("raw_ablation")
     game = get_game("connect4")
-    torch.manual_seed(0)
-    untrained = tmp_path / "untrained.pt"
-    save_checkpoint(untrained, PolicyValueNet(game, NetworkConfig(blocks=1, channels=8)), 0, 0)
     every_twentieth = range_positions(game, "certify").take(np.arange(0, 1200, 20))
-    figures = module.compare({"shipped": "connect4", "untrained": str(untrained),
-                              "again": "connect4"}, {"certify": every_twentieth}, sims=16)
+    figures = module.compare(three_networks(tmp_path), {"certify": every_twentieth}, sims=16)
     entry = figures["sets"]["certify"]
     assert entry["positions"] == 60
     assert entry["mistakes"]["untrained"] > entry["mistakes"]["shipped"]
