@@ -17,6 +17,7 @@ from zeroplay.learn.config import SECTIONS, RunConfig, default_config, validate
 BAD_VALUES = {
     ("", "iterations"): 0,
     ("", "seed"): -1,
+    ("", "budget_minutes"): -1.0,
     ("network", "blocks"): -1,
     ("network", "channels"): 0,
     ("network", "value_hidden"): 100_000,

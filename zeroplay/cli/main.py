@@ -302,6 +302,12 @@ def _add_selfplay(commands) -> None:
                           "checkpoint) instead of a random network")
     selfplay.add_argument("--iterations", type=_positive, default=None,
                           help="stop when the run has this many iterations (default: config)")
+    selfplay.add_argument("--budget-minutes", type=float, default=None, metavar="M",
+                          help="a time budget for a new run (recorded as its budget_minutes "
+                          "setting; 0: none): it stops at the first iteration past M "
+                          "minutes of its own time, and its learning rate decays as far as "
+                          "the budget is spent when that is further than the iterations "
+                          "are, so a slow machine still ends on the schedule's last rates")
     selfplay.add_argument("--device", default=None, help="torch device (default: cuda if "
                           "available, else cpu)")
     selfplay.add_argument("--precision", choices=PRECISIONS, default="auto",

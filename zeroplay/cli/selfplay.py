@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from zeroplay.learn import runfolder
 from zeroplay.learn.actors import ActorSettings
-from zeroplay.learn.config import load_config_file
+from zeroplay.learn.config import RunConfig, default_config, from_toml, load_config_file
 from zeroplay.learn.run import Run
 from zeroplay.learn.runfolder import folder_lock, target_iteration
 from zeroplay.net.checkpoint import resolve_checkpoint
@@ -114,6 +116,8 @@ def run(args: argparse.Namespace) -> int:
     config = load_config_file(Path(args.config), args.game) if args.config else None
     if config is None and args.override_config:
         raise UserError("--override-config needs --config FILE, the configuration to apply")
+    if args.budget_minutes is not None:
+        config = with_time_budget(folder, args.game, config, args.budget_minutes)
     device = pick_device(args.device)
     # A file, or a shipped network's name (e.g. tictactoe), found before the folder is made.
     init = resolve_checkpoint(args.init) if args.init else None
@@ -126,6 +130,26 @@ def run(args: argparse.Namespace) -> int:
                            precision=args.precision, actors=actors,
                            override_config=args.override_config)
         return _train(session, args, folder, init, device, actors)
+
+
+def with_time_budget(folder: Path, game: str, config: RunConfig | None,
+                     minutes: float) -> RunConfig | None:
+    """The configuration a command with ``--budget-minutes`` runs: a new run's (``config`` or the
+    game's defaults) with that budget. A resumed run keeps its recorded budget, so that its
+    schedule stays one run's: another is refused in one line unless ``--config`` brings it
+    (then the usual check of a changed configuration applies)."""
+    if not 0 <= minutes <= 100_000:
+        raise UserError(f"--budget-minutes {minutes:g}: expected minutes from 0 (no budget) "
+                        "to 100000")
+    recorded = runfolder.recorded_config(folder)
+    if config is None and recorded is not None:
+        stored = from_toml(recorded, game).budget_minutes
+        if stored != minutes:
+            raise UserError(f"{folder} records budget_minutes = {stored:g}; a resumed run "
+                            "keeps its budget (to change it, pass --config FILE with "
+                            f"budget_minutes = {minutes:g} and --override-config)")
+        return None
+    return replace(config or default_config(game), budget_minutes=minutes)
 
 
 def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | None,
@@ -143,10 +167,18 @@ def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | No
         print(f"{folder} holds a run already at iteration {target}: nothing to do (pass "
               f"--iterations N with N > {target} to train on)")
         return 0
+    budget = session.config.budget_minutes
+    if session.out_of_time():
+        session.close()
+        print(f"{folder} has spent its time budget of {budget:g} minutes (at iteration "
+              f"{session.iteration}): nothing to do (raise budget_minutes with --config FILE and "
+              "--override-config to train on)")
+        return 0
     if not args.quiet:
         verb = "resuming" if session.iteration else "starting"
+        until = f"until iteration {target}" + (f" or {budget:g} minutes" if budget else "")
         print(f"{verb} {session.config.game} run in {folder} at iteration "
-              f"{session.iteration + 1}, until iteration {target} (device {device}, "
+              f"{session.iteration + 1}, {until} (device {device}, "
               f"{str(session.dtype).removeprefix('torch.')})" + _where(actors), flush=True)
         note = precision_note(device, session.dtype, args.precision)
         if note:
@@ -161,6 +193,8 @@ def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | No
     finally:
         session.close()
     if not args.quiet:
-        print(f"done: best network {folder / 'best.pt'} (generation "
+        spent = (f"time budget of {budget:g} minutes spent at iteration {session.iteration}; "
+                 if session.out_of_time() and session.iteration < target else "")
+        print(f"done: {spent}best network {folder / 'best.pt'} (generation "
               f"{session.state['best_generation']})")
     return 0

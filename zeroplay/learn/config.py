@@ -130,6 +130,12 @@ class EvaluationConfig:
 class RunConfig:
     game: str
     iterations: int = setting(20, 1)
+    # M > 0: a time budget. The run also stops at its first commit past M minutes of its own
+    # time (wall_seconds), and the learning rate's schedule advances by whichever share is
+    # further along, of the iterations or of the minutes, so that a machine too slow for
+    # every iteration still ends on the schedule's last rates (the run then depends on the
+    # machine's speed, not on its seed alone). 0: iterations alone.
+    budget_minutes: float = setting(0.0, 0, 100_000)
     seed: int = setting(0, 0)
     network: NetworkConfig = field(default_factory=NetworkConfig)
     selfplay: SelfPlayConfig = field(default_factory=SelfPlayConfig)
@@ -160,6 +166,11 @@ def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
     each checked for its name and type."""
     changes, data = apply_sections(base, data, SECTIONS, where)
     data.pop("game", None)
+    if "budget_minutes" in data:  # the one top-level setting self-play runs alone have
+        minutes = data.pop("budget_minutes")
+        if not isinstance(minutes, int | float) or isinstance(minutes, bool):
+            raise ConfigError(f"budget_minutes: expected a number, got {minutes!r}")
+        changes["budget_minutes"] = float(minutes)
     settings_file.refuse_unknown(data, where)
     return replace(base, **changes)
 

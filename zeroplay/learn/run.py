@@ -55,7 +55,7 @@ from zeroplay.learn.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported
 from zeroplay.learn.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
 from zeroplay.learn.runfolder import RunFolderError
 from zeroplay.learn.runfolder import folder_lock as folder_lock  # re-exported for the commands
-from zeroplay.learn.training import held_out_losses, make_optimizer, train
+from zeroplay.learn.training import held_out_losses, make_optimizer, schedule_iteration, train
 from zeroplay.net.checkpoint import load_checkpoint, save_checkpoint
 from zeroplay.net.network import NetworkEvaluator, PolicyValueNet, compute_dtype
 from zeroplay.play.agents import SearchAgent, make_agent
@@ -236,8 +236,9 @@ class Run:
         samples, play_stats, actors = self._self_play(iteration, seed)
         self.buffer.add(iteration, samples)
         # With weight averaging the new generation (the average) is not what trains on.
-        latest, trained, optimizer, train_stats, train_seconds = self._train(latest, iteration,
-                                                                             rng)
+        schedule_at = self._schedule_at(iteration)
+        latest, trained, optimizer, train_stats, train_seconds = self._train(
+            latest, iteration, schedule_at, rng)
         arena_start = time.perf_counter()
         gating = self._gate(latest, best, iteration, seed)
         evaluation = self._evaluate(latest, iteration)
@@ -265,6 +266,7 @@ class Run:
             "policy_entropy": train_stats.policy_entropy,
             "target_entropy": train_stats.target_entropy,
             "learning_rate": train_stats.learning_rate,
+            **({"schedule_iteration": schedule_at} if cfg.budget_minutes else {}),
             "training_steps": step,
             "samples_seen": step * cfg.training.batch_size,
             "buffer_size": len(self.buffer),
@@ -349,9 +351,18 @@ class Run:
             self._actors.close()
             self._actors = None
 
-    def _train(self, latest: PolicyValueNet, iteration: int, rng: np.random.Generator):
+    def _schedule_at(self, iteration: int) -> float:
+        """The learning-rate schedule's position for ``iteration`` (``schedule_iteration``):
+        the iteration itself unless a time budget is spent faster."""
+        cfg = self.config
+        return schedule_iteration(iteration, cfg.training.cosine_iterations or cfg.iterations,
+                                  self.clock.seconds(), cfg.budget_minutes)
+
+    def _train(self, latest: PolicyValueNet, iteration: int, schedule_at: float,
+               rng: np.random.Generator):
         """Training continues from the trained weights committed last (the latest network
         itself without weight averaging), with the optimiser state committed with them.
+        ``schedule_at`` is the learning-rate schedule's position (``_schedule_at``).
         Returns the new generation's network (the average, with weight averaging), the
         trained one (the same network without), the optimiser, the statistics and the
         seconds."""
@@ -374,7 +385,7 @@ class Run:
                     average.update(trained)
                 bar.update(1)
 
-            stats = train(trained, optimizer, self.game, self.buffer.training, cfg, iteration,
+            stats = train(trained, optimizer, self.game, self.buffer.training, cfg, schedule_at,
                           rng, on_step=after_step, dtype=self.dtype)
         generation = average.network if average is not None else trained
         return generation, trained, optimizer, stats, time.perf_counter() - started
@@ -496,14 +507,23 @@ class Run:
                 legacy.unlink()
         runfolder.remove_temporary_files(self.folder)
 
+    def out_of_time(self) -> bool:
+        """Whether the run's time budget (``budget_minutes``) is spent; never without one."""
+        budget = self.config.budget_minutes
+        return bool(budget) and self.clock.seconds() >= 60.0 * budget
+
     def run(self, iterations: int) -> None:
-        """Iterate until the run has ``iterations``, one summary line after each."""
+        """Iterate until the run has ``iterations`` or its time budget is spent, one summary
+        line after each."""
         started, first = time.perf_counter(), self.iteration
         self._target = iterations
-        while self.iteration < iterations:
+        while self.iteration < iterations and not self.out_of_time():
             record = self.step()
             elapsed = time.perf_counter() - started
             eta = elapsed / (self.iteration - first) * (iterations - self.iteration)
+            if self.config.budget_minutes:
+                eta = min(eta, max(0.0, 60.0 * self.config.budget_minutes
+                                   - self.clock.seconds()))
             self._log(summary_line(record, iterations, elapsed, eta))
 
 

@@ -84,14 +84,25 @@ def make_optimizer(net: PolicyValueNet, cfg: TrainingConfig) -> torch.optim.Opti
                              weight_decay=cfg.weight_decay, fused=fused)
 
 
-def learning_rate(cfg: TrainingConfig, iteration: int) -> float:
-    """The rate for ``iteration`` (from 1): cosine over ``cosine_iterations`` when set,
-    else exponential decay; never below ``min_learning_rate``."""
+def learning_rate(cfg: TrainingConfig, iteration: float) -> float:
+    """The rate for ``iteration`` (from 1; fractional under a time budget,
+    ``schedule_iteration``): cosine over ``cosine_iterations`` when set, else exponential
+    decay; never below ``min_learning_rate``."""
     if cfg.cosine_iterations:
         done = min(1.0, (iteration - 1) / max(1, cfg.cosine_iterations - 1))
         low, high = cfg.min_learning_rate, cfg.learning_rate
         return low + (high - low) * 0.5 * (1.0 + math.cos(math.pi * done))
     return max(cfg.min_learning_rate, cfg.learning_rate * cfg.learning_rate_decay**iteration)
+
+
+def schedule_iteration(iteration: int, length: int, seconds: float, minutes: float) -> float:
+    """Where the learning-rate schedule stands at ``iteration`` of a schedule ``length``
+    iterations long, ``seconds`` into a run with a budget of ``minutes`` (0: none): the
+    iteration, or as far into the schedule as the budget is spent when that is further."""
+    if not minutes:
+        return float(iteration)
+    spent = min(1.0, seconds / (60.0 * minutes))
+    return max(float(iteration), spent * length)
 
 
 def train(
@@ -100,7 +111,7 @@ def train(
     game: Game,
     buffer: Samples,
     cfg: TrainingConfig,
-    iteration: int,
+    iteration: float,
     rng: np.random.Generator,
     on_step=None,
     dtype: torch.dtype = torch.float32,
