@@ -22,9 +22,9 @@ mistake rates are quoted on, mistake-possible positions only:
 * ``tune``: Pons' first 200 mistake-possible positions of each set (``--range tune``);
 * ``certify``: as above, with each of its six categories counted too.
 
-``--record FILE`` appends a record (experiment ``raw-ablation``, or ``agent-ablation`` with
-``--sims``; docs/results/README.md), shown in docs/RESULTS.md ("Weight averaging", "Recipe
-v3").
+``--record FILE`` appends a record (docs/results/README.md): experiment ``raw-ablation``,
+shown in docs/RESULTS.md ("Weight averaging", "A time budget"), or ``agent-ablation`` with
+``--sims``, which has no experiment file or table yet (the first record of it needs both).
 """
 
 from __future__ import annotations
