@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 import signal
 import subprocess
 import sys
@@ -147,22 +148,27 @@ def test_a_run_warns_only_where_the_automatic_choice_left_a_cpu_in_float32():
     from zeroplay.cli.selfplay import precision_note
 
     cpu, gpu = torch.device("cpu"), torch.device("cuda")
-    assert "no AMX" in precision_note(cpu, torch.float32, "auto")
+    note = precision_note(cpu, torch.float32, "auto")
+    assert "no AMX" in note
+    # The section it points to exists (it once named a README section that had moved).
+    document, section = re.search(r"(\S+\.md), '([^']+)'", note).groups()
+    root = Path(__file__).resolve().parents[1]
+    assert f"\n## {section}\n" in (root / document).read_text()
     assert precision_note(cpu, torch.bfloat16, "auto") is None  # AMX
     assert precision_note(cpu, torch.float32, "float32") is None  # asked for
     assert precision_note(gpu, torch.float32, "auto") is None  # a GPU's own reasons
 
 
 def test_the_start_line_counts_actors_in_the_singular_and_plural():
-    from zeroplay.cli.selfplay import _where
+    from zeroplay.cli.selfplay import actors_phrase
     from zeroplay.learn.actors import ActorSettings
 
-    assert _where(ActorSettings()) == ""  # in-process
-    assert "on 1 actor process (" in _where(ActorSettings(workers=1))
-    assert "on 2 actor processes (" in _where(ActorSettings(workers=2))
-    assert "on 1 Ray actor (a local Ray" in _where(ActorSettings(workers=1, ray=""))
-    assert "on 3 Ray actors (ray://head" in _where(ActorSettings(workers=3, ray="ray://head"))
-    assert "on one Ray actor per CPU" in _where(ActorSettings(ray=""))
+    assert actors_phrase(ActorSettings()) == ""  # in-process
+    assert "on 1 actor process (" in actors_phrase(ActorSettings(workers=1))
+    assert "on 2 actor processes (" in actors_phrase(ActorSettings(workers=2))
+    assert "on 1 Ray actor (a local Ray" in actors_phrase(ActorSettings(workers=1, ray=""))
+    assert "on 3 Ray actors (ray://head" in actors_phrase(ActorSettings(workers=3, ray="ray://head"))
+    assert "on one Ray actor per CPU" in actors_phrase(ActorSettings(ray=""))
 
 
 def test_bfloat16_evaluator_agrees_with_float32():

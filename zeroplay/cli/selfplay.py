@@ -84,14 +84,14 @@ def share_cores(actors: ActorSettings) -> None:
 
 
 def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> str | None:
-    """A warning for a CPU that the automatic choice left in float32 (no AMX): the README's
-    training times were measured in bfloat16 on an AMX CPU, several times faster."""
+    """A note for a CPU that the automatic choice left in float32 (no AMX), where the network
+    bounds training's speed (the recipes are sized for such a CPU)."""
     import torch
 
     if device.type == "cpu" and precision == "auto" and dtype == torch.float32:
-        return ("note: this CPU has no AMX, so the network runs in float32; the README's "
-                "training times, measured in bfloat16 on an AMX CPU, take several times "
-                "longer here (README: 'Precision')")
+        return ("note: this CPU has no AMX, so the network runs in float32 and bounds the "
+                "run's speed (with AMX, bfloat16 self-play measured 1.8-2.5x faster: "
+                "docs/GUIDE.md, 'Precision')")
     return None
 
 
@@ -99,7 +99,9 @@ def _plural(count: int, noun: str) -> str:
     return noun if count == 1 else noun + ("es" if noun.endswith("s") else "s")
 
 
-def _where(actors: ActorSettings) -> str:
+def actors_phrase(actors: ActorSettings) -> str:
+    """Where self-play runs, as the start line's tail ("; self-play on 2 actor processes
+    (device cpu)"); empty in-process."""
     if actors.ray is not None:
         count = (f"{actors.workers} Ray {_plural(actors.workers, 'actor')}" if actors.workers
                  else "one Ray actor per CPU")
@@ -179,7 +181,7 @@ def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | No
         until = f"until iteration {target}" + (f" or {budget:g} minutes" if budget else "")
         print(f"{verb} {session.config.game} run in {folder} at iteration "
               f"{session.iteration + 1}, {until} (device {device}, "
-              f"{str(session.dtype).removeprefix('torch.')})" + _where(actors), flush=True)
+              f"{str(session.dtype).removeprefix('torch.')})" + actors_phrase(actors), flush=True)
         note = precision_note(device, session.dtype, args.precision)
         if note:
             print(note, file=sys.stderr)
