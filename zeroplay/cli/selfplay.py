@@ -11,9 +11,16 @@ from typing import TYPE_CHECKING
 
 from zeroplay.learn import runfolder
 from zeroplay.learn.actors import ActorSettings
-from zeroplay.learn.config import RunConfig, default_config, from_toml, load_config_file
+from zeroplay.learn.config import (
+    RunConfig,
+    default_config,
+    from_toml,
+    load_config_file,
+    validate,
+)
 from zeroplay.learn.run import Run
 from zeroplay.learn.runfolder import folder_lock, target_iteration
+from zeroplay.learn.settings_file import ConfigError
 from zeroplay.net.checkpoint import resolve_checkpoint
 from zeroplay.net.network import pick_device
 from zeroplay.util.errors import UserError
@@ -140,9 +147,11 @@ def with_time_budget(folder: Path, game: str, config: RunConfig | None,
     game's defaults) with that budget. A resumed run keeps its recorded budget, so that its
     schedule stays one run's: another is refused in one line unless ``--config`` brings it
     (then the usual check of a changed configuration applies)."""
-    if not 0 <= minutes <= 100_000:
-        raise UserError(f"--budget-minutes {minutes:g}: expected minutes from 0 (no budget) "
-                        "to 100000")
+    budgeted = replace(config or default_config(game), budget_minutes=minutes)
+    try:  # the setting's own range, named by the option the value came from
+        validate(budgeted)
+    except ConfigError as error:
+        raise UserError(f"--budget-minutes {minutes:g}: {error}") from None
     recorded = runfolder.recorded_config(folder)
     if config is None and recorded is not None:
         stored = from_toml(recorded, game).budget_minutes
@@ -151,7 +160,7 @@ def with_time_budget(folder: Path, game: str, config: RunConfig | None,
                             "keeps its budget (to change it, pass --config FILE with "
                             f"budget_minutes = {minutes:g} and --override-config)")
         return None
-    return replace(config or default_config(game), budget_minutes=minutes)
+    return budgeted
 
 
 def _train(session: Run, args: argparse.Namespace, folder: Path, init: Path | None,
