@@ -23,6 +23,7 @@ from zeroplay.learn.runfolder import folder_lock, target_iteration
 from zeroplay.learn.settings_file import ConfigError
 from zeroplay.net.checkpoint import resolve_checkpoint
 from zeroplay.net.network import pick_device
+from zeroplay.play.arena import plural
 from zeroplay.util.errors import UserError
 from zeroplay.util.threads import torch_threads, usable_cores
 
@@ -102,20 +103,16 @@ def precision_note(device: torch.device, dtype: torch.dtype, precision: str) -> 
     return None
 
 
-def _plural(count: int, noun: str) -> str:
-    return noun if count == 1 else noun + ("es" if noun.endswith("s") else "s")
-
-
 def actors_phrase(actors: ActorSettings) -> str:
     """Where self-play runs, as the start line's tail ("; self-play on 2 actor processes
     (device cpu)"); empty in-process."""
     if actors.ray is not None:
-        count = (f"{actors.workers} Ray {_plural(actors.workers, 'actor')}" if actors.workers
+        count = (plural(actors.workers, "Ray actor") if actors.workers
                  else "one Ray actor per CPU")
         return f"; self-play on {count} ({actors.ray or 'a local Ray'}, device {actors.device})"
     if actors.workers:
-        return (f"; self-play on {actors.workers} actor "
-                f"{_plural(actors.workers, 'process')} (device {actors.device})")
+        return (f"; self-play on {plural(actors.workers, 'actor process', 'actor processes')}"
+                f" (device {actors.device})")
     return ""
 
 

@@ -166,11 +166,6 @@ def _apply(base: RunConfig, data: dict, where: str) -> RunConfig:
     each checked for its name and type."""
     changes, data = apply_sections(base, data, SECTIONS, where)
     data.pop("game", None)
-    if "budget_minutes" in data:  # the one top-level setting self-play runs alone have
-        minutes = data.pop("budget_minutes")
-        if not isinstance(minutes, int | float) or isinstance(minutes, bool):
-            raise ConfigError(f"budget_minutes: expected a number, got {minutes!r}")
-        changes["budget_minutes"] = float(minutes)
     settings_file.refuse_unknown(data, where)
     return replace(base, **changes)
 

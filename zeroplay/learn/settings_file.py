@@ -15,8 +15,9 @@ from typing import Any
 from zeroplay.util.errors import UserError
 from zeroplay.util.settings import SettingError, check_ranges
 
-# The top-level integer settings both kinds of run have besides their sections.
-TOP_LEVEL_INTEGERS = ("iterations", "seed")
+# The top-level settings a run may have besides its sections (each where its dataclass has
+# the field): whole numbers, but a number wherever the field's default is a float.
+TOP_LEVEL_SETTINGS = ("iterations", "seed", "budget_minutes")
 
 
 class ConfigError(UserError):
@@ -72,9 +73,9 @@ def typed_settings(cls: type, data: dict, where: str,
 
 def apply_sections(base: Any, data: dict, sections: dict[str, type], where: str,
                    error: type[UserError] = ConfigError) -> tuple[dict, dict]:
-    """The changes to ``base`` (a frozen dataclass with ``sections`` and integer
-    ``iterations`` and ``seed``) that TOML-shaped ``data`` asks for, each name and type
-    checked (``error``), and what of ``data`` is left for the caller to check."""
+    """The changes to ``base`` (a frozen dataclass with ``sections`` and some of
+    ``TOP_LEVEL_SETTINGS``) that TOML-shaped ``data`` asks for, each name and type checked
+    (``error``), and what of ``data`` is left for the caller to check."""
     data = dict(data)
     changes: dict = {}
     for name, cls in sections.items():
@@ -82,12 +83,14 @@ def apply_sections(base: Any, data: dict, sections: dict[str, type], where: str,
         if not isinstance(section, dict):
             raise error(f"[{name}] must be a table")
         changes[name] = replace(getattr(base, name), **typed_settings(cls, section, name, error))
-    for key in TOP_LEVEL_INTEGERS:
-        if key in data:
+    for key in TOP_LEVEL_SETTINGS:
+        if key in data and hasattr(base, key):
             v = data.pop(key)
-            if not isinstance(v, int) or isinstance(v, bool):
-                raise error(f"{key}: expected an integer, got {v!r}")
-            changes[key] = v
+            number = isinstance(getattr(base, key), float)
+            if not isinstance(v, int | float if number else int) or isinstance(v, bool):
+                raise error(f"{key}: expected {'a number' if number else 'an integer'}, "
+                            f"got {v!r}")
+            changes[key] = float(v) if number else v
     return changes, data
 
 
