@@ -62,6 +62,10 @@ class SelfPlayConfig:
     # Gumbel: scale of the root's Gumbel draw in self-play (exploration); agents that play
     # to win (gating, evaluation, arena) use 0.
     gumbel_scale: float = setting(1.0, 0, 10)
+    # KataGo's forced playouts with policy-target pruning (Wu 2019), k: each root move of a
+    # full search gets at least sqrt(k * noised prior * visits) visits, and the policy target
+    # leaves out those the move's search result did not earn (zeroplay.search.config). 0: off.
+    forced_playouts: float = setting(0.0, 0, 10)
 
 
 @dataclass(frozen=True)

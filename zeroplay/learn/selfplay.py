@@ -55,7 +55,7 @@ def search_config(cfg: SelfPlayConfig) -> SearchConfig:
                         fpu_value=-cfg.fpu_reduction, fpu_relative=True,
                         dirichlet_epsilon=cfg.dirichlet_epsilon, search=cfg.search,
                         max_considered_actions=cfg.max_considered_actions,
-                        gumbel_scale=cfg.gumbel_scale)
+                        gumbel_scale=cfg.gumbel_scale, forced_playouts=cfg.forced_playouts)
 
 
 def game_samples(game: Game, index: int, history: list, winner: int,

@@ -35,6 +35,7 @@ from numba import njit
 from zeroplay.games import compiled_cache
 from zeroplay.search import rng as rng_mod
 from zeroplay.search.qtransforms import LOG_FLOOR, fpu_q, fpu_value, sigma_completed_q
+from zeroplay.search.tree import NOISED
 
 compiled_cache.follow_sources()  # before the kernels: inlined into the loop, they are stamped
 
@@ -60,17 +61,66 @@ def puct_child(tree, b, node, params) -> int:
         return best
     sqrt_visits = math.sqrt(max(tree.visits[b, node], 1))
     fpu = fpu_value(tree.visits[b, node], tree.value_sum[b, node], params)
+    # Forced playouts: at a noised root, a move below sqrt(k * prior * visits) goes first.
+    # (arithmetic, not a branch on the tree: see qtransforms on the walk's reference counts)
+    forced = params.forced_playouts * (tree.root_noise[b] == NOISED) * (node == 0)
     best, best_score = -1, -1e30
     for child in range(start, end):
         if tree.solved[b, child] and tree.solved_value[b, child] < 0:
             continue  # a proven loss for the side to move here
         visits = tree.visits[b, child]
+        prior = tree.prior[b, child]
         q = fpu_q(tree.solved[b, child], tree.solved_value[b, child], tree.value_sum[b, child],
                   visits, fpu)
-        score = q + params.c_puct * tree.prior[b, child] * sqrt_visits / (1 + visits)
+        score = q + params.c_puct * prior * sqrt_visits / (1 + visits)
+        if forced > 0.0 and visits < math.sqrt(forced * prior) * sqrt_visits:
+            score = FORCED_SCORE + prior  # the most probable forced move first
         if score > best_score:
             best, best_score = child, score
     return best
+
+
+FORCED_SCORE = 1e9  # above any PUCT score
+
+
+@njit(cache=True)
+def pruned_visits(tree, b, params, out) -> None:
+    """The root's visits with KataGo's policy-target pruning, into ``out`` (by action):
+    every move but the most visited loses up to its ``sqrt(k * prior * visits)`` forced
+    playouts as long as its PUCT score stays below the most visited move's, and a move cut
+    to one visit or none gets 0. The moves forcing and noise alone made the search try
+    then do not teach the network to try them."""
+    out[:] = 0.0
+    start = tree.first_child[b, 0]
+    if start < 0:
+        return
+    end = start + tree.num_children[b, 0]
+    top = start
+    for child in range(start, end):
+        if tree.visits[b, child] > tree.visits[b, top]:
+            top = child
+    parent_visits = tree.visits[b, 0]
+    sqrt_visits = math.sqrt(max(parent_visits, 1))
+    fpu = fpu_value(parent_visits, tree.value_sum[b, 0], params)
+    top_score = fpu_q(tree.solved[b, top], tree.solved_value[b, top], tree.value_sum[b, top],
+                      tree.visits[b, top], fpu) + (
+        params.c_puct * tree.prior[b, top] * sqrt_visits / (1 + tree.visits[b, top]))
+    for child in range(start, end):
+        visits = tree.visits[b, child]
+        if child == top or visits == 0:
+            out[tree.action[b, child]] = visits
+            continue
+        q = fpu_q(tree.solved[b, child], tree.solved_value[b, child], tree.value_sum[b, child],
+                  visits, fpu)
+        margin = top_score - q
+        keep = visits
+        if margin > 0.0:
+            # the fewest visits n with q + c * P * sqrt(N) / (1 + n) < top_score
+            needed = params.c_puct * tree.prior[b, child] * sqrt_visits / margin
+            fewest = max(0, math.floor(needed - 1.0) + 1)
+            forced = math.sqrt(params.forced_playouts * tree.prior[b, child] * parent_visits)
+            keep = min(visits, max(fewest, math.ceil(visits - forced)))
+        out[tree.action[b, child]] = 0 if keep < visits and keep <= 1 else keep
 
 
 @njit(cache=True)

@@ -24,6 +24,8 @@ class SearchParams(NamedTuple):
     c_scale: float
     rescale_values: bool
     gumbel_scale: float
+    # KataGo's forced playouts and policy-target pruning (PUCT, noised roots only).
+    forced_playouts: float
 
 
 @dataclass(frozen=True)
@@ -63,12 +65,19 @@ class SearchConfig:
     # explores with it); 0 considers the top moves by prior and plays the best (mctx's
     # advice for evaluation in perfect-information games).
     gumbel_scale: float = 0.0
+    # KataGo's forced playouts (Wu 2019, section 3.1), k: at a root with Dirichlet noise,
+    # every move with fewer than sqrt(k * prior * root visits) visits is visited next, and
+    # the policy target then prunes the visits that only forcing or exploration gave (the
+    # ``SearchOutput``'s policy; its visits stay as searched). 0: off (KataGo uses 2).
+    forced_playouts: float = 0.0
 
     def __post_init__(self) -> None:
         if self.search not in SEARCH_MODES:
             raise ValueError(f"search {self.search!r}: expected one of {', '.join(SEARCH_MODES)}")
         if self.max_considered_actions < 1:
             raise ValueError(f"max_considered_actions {self.max_considered_actions}: expected >= 1")
+        if self.forced_playouts < 0:
+            raise ValueError(f"forced_playouts {self.forced_playouts}: expected >= 0")
 
     def params(self, typical_legal_moves: float) -> SearchParams:
         alpha = self.dirichlet_alpha
@@ -86,6 +95,7 @@ class SearchConfig:
             float(self.c_scale),
             bool(self.rescale_values),
             float(self.gumbel_scale),
+            float(self.forced_playouts),
         )
 
     def with_(self, **changes) -> SearchConfig:

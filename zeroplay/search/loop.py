@@ -35,10 +35,19 @@ from zeroplay.search.action_selection import (
     choose_action,
     draw,
     improved_policy,
+    pruned_visits,
     select_child,
 )
 from zeroplay.search.rollout import playout_with
-from zeroplay.search.tree import clear_root, init_node, make_room, try_prove
+from zeroplay.search.tree import (
+    NO_NOISE,
+    NOISE_PENDING,
+    NOISED,
+    clear_root,
+    init_node,
+    make_room,
+    try_prove,
+)
 
 UNIFORM, ROLLOUT = 0, 1  # compiled evaluator kinds
 
@@ -186,9 +195,9 @@ def expand(game_id, tree, b, node, legal, priors, params) -> bool:
             dispatch.apply_action(game_id, tree.state[b, child], a)
             init_node(tree, b, child, node, a, prior)
             child += 1
-    if node == 0 and tree.noise_pending[b]:
+    if node == 0 and tree.root_noise[b] == NOISE_PENDING:
         _mix_root_noise(tree, b, params)
-        tree.noise_pending[b] = False
+        tree.root_noise[b] = NOISED
     return try_prove(tree, b, node)
 
 
@@ -262,13 +271,14 @@ def begin_search(tree, gs, slots, noisy, fresh, params, simulations, num_actions
         make_room(tree, b, needed)
         tree.simulations[b] = 0
         tree.in_flight[b] = 0
-        tree.noise_pending[b] = False
+        tree.root_noise[b] = NO_NOISE
         gs.drawn[b] = False
-        if noisy[b]:
+        if noisy[b] and params.dirichlet_epsilon > 0.0:
             if tree.first_child[b, 0] >= 0:
                 _mix_root_noise(tree, b, params)  # a root kept from the last move (tree reuse)
+                tree.root_noise[b] = NOISED
             else:
-                tree.noise_pending[b] = True  # mixed in when the root is expanded
+                tree.root_noise[b] = NOISE_PENDING  # mixed in when the root is expanded
 
 
 @njit(cache=True)
@@ -351,10 +361,15 @@ def read_roots(rule, tree, gs, slots, temperatures, params, out) -> None:
         if rule == GUMBEL:
             improved_policy(tree, b, params, out.policy[i])
         else:
-            total = 0
+            if params.forced_playouts > 0.0 and tree.root_noise[b] == NOISED:
+                pruned_visits(tree, b, params, out.policy[i])
+            else:
+                for a in range(out.visits.shape[1]):
+                    out.policy[i, a] = out.visits[i, a]
+            total = 0.0
             for a in range(out.visits.shape[1]):
-                total += out.visits[i, a]
+                total += out.policy[i, a]
             for a in range(out.visits.shape[1]):
-                out.policy[i, a] = out.visits[i, a] / total if total > 0 else 0.0
+                out.policy[i, a] = out.policy[i, a] / total if total > 0 else 0.0
         out.has_exact_policy[i] = exact_policy(tree, b, out.exact_policy[i])
         root_move_values(tree, b, out.move_values[i])

@@ -17,6 +17,9 @@ from numba import njit
 from zeroplay.games import dispatch
 from zeroplay.games.base import ONGOING, STATE_SIZE, STATUS, last_mover_result
 
+NO_NOISE, NOISE_PENDING, NOISED = 0, 1, 2  # ``Tree.root_noise``; one array, not two: each
+# array the compiled walk is handed costs it reference counting (qtransforms says more)
+
 
 class Tree(NamedTuple):
     """Arrays of B trees of up to ``capacity`` nodes: ``[tree]`` or ``[tree, node]``."""
@@ -34,7 +37,9 @@ class Tree(NamedTuple):
     pending: np.ndarray  # (B, M) bool: a leaf waiting for its evaluation
     node_count: np.ndarray  # (B,) int32
     rng: np.ndarray  # (B,) uint64: each tree's random stream
-    noise_pending: np.ndarray  # (B,) bool: mix Dirichlet noise into the root when expanded
+    # (B,) int8: NO_NOISE, NOISE_PENDING (Dirichlet noise is mixed into the root's priors
+    # when it is expanded) or NOISED (this search's root priors are noised)
+    root_noise: np.ndarray
     simulations: np.ndarray  # (B,) int32: simulations finished in the current search
     in_flight: np.ndarray  # (B,) int32: leaves handed out and not yet backed up
     # (B,) int64: leaves that could not be expanded for want of room; 0 unless a tree was
@@ -75,7 +80,7 @@ def make_tree(num_trees: int, capacity: int, seeds: np.ndarray) -> Tree:
         pending=np.zeros((B, M), dtype=np.bool_),
         node_count=np.ones(B, dtype=np.int32),
         rng=np.asarray(seeds, dtype=np.uint64).copy(),
-        noise_pending=np.zeros(B, dtype=np.bool_),
+        root_noise=np.zeros(B, dtype=np.int8),
         simulations=np.zeros(B, dtype=np.int32),
         in_flight=np.zeros(B, dtype=np.int32),
         failed_expansions=np.zeros(B, dtype=np.int64),
