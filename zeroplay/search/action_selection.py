@@ -6,7 +6,9 @@ compiled. ``select_child`` is the rule the loop's walk follows at each node and
 PUCT (AlphaZero's): at every node the child maximising
 ``Q + c_puct * P * sqrt(N_parent) / (1 + N)``, Q by ``qtransforms.fpu_q``; proven losses are
 skipped while another move exists, and a proven root follows its best proven child. The move
-played is the most visited (ties at random), or sampled by ``visits ** (1 / T)``.
+played is the most visited (ties at random), or sampled by ``visits ** (1 / T)``. With
+``forced_playouts`` (KataGo's), a noised root's moves get a minimum share of visits first, and
+``pruned_visits`` takes the unneeded ones back out of the policy target.
 
 Gumbel (Danihelka et al., "Policy improvement by planning with Gumbel", ICLR 2022; mctx's
 ``gumbel_muzero_policy``): at the root, ``m = min(max_considered_actions, legal moves)``
@@ -62,7 +64,6 @@ def puct_child(tree, b, node, params) -> int:
     sqrt_visits = math.sqrt(max(tree.visits[b, node], 1))
     fpu = fpu_value(tree.visits[b, node], tree.value_sum[b, node], params)
     # Forced playouts: at a noised root, a move below sqrt(k * prior * visits) goes first.
-    # (arithmetic, not a branch on the tree: see qtransforms on the walk's reference counts)
     forced = params.forced_playouts * (tree.root_noise[b] == NOISED) * (node == 0)
     best, best_score = -1, -1e30
     for child in range(start, end):
