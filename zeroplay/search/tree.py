@@ -17,8 +17,9 @@ from numba import njit
 from zeroplay.games import dispatch
 from zeroplay.games.base import ONGOING, STATE_SIZE, STATUS, last_mover_result
 
-NO_NOISE, NOISE_PENDING, NOISED = 0, 1, 2  # ``Tree.root_noise``; one array, not two: each
-# array the compiled walk is handed costs it reference counting (qtransforms says more)
+# ``Tree.root_noise``: one array, not two, since an 18th tree array made rollout MCTS about a
+# tenth slower (docs/RESULTS.md, "Forced playouts")
+NO_NOISE, NOISE_PENDING, NOISED = 0, 1, 2
 
 
 class Tree(NamedTuple):
