@@ -48,6 +48,12 @@ PUCT, GUMBEL = 0, 1  # rule ids (``SearchConfig.search``'s "puct" and "gumbel")
 
 
 @njit(cache=True, inline="always")
+def puct_score(q, prior, sqrt_parent_visits, visits, c_puct) -> float:
+    """``Q + c_puct * P * sqrt(N_parent) / (1 + N)``."""
+    return q + c_puct * prior * sqrt_parent_visits / (1 + visits)
+
+
+@njit(cache=True, inline="always")
 def puct_child(tree, b, node, params) -> int:
     """The child of ``node`` with the highest PUCT score, never a proven loss if avoidable."""
     start = tree.first_child[b, node]
@@ -73,7 +79,7 @@ def puct_child(tree, b, node, params) -> int:
         prior = tree.prior[b, child]
         q = fpu_q(tree.solved[b, child], tree.solved_value[b, child], tree.value_sum[b, child],
                   visits, fpu)
-        score = q + params.c_puct * prior * sqrt_visits / (1 + visits)
+        score = puct_score(q, prior, sqrt_visits, visits, params.c_puct)
         if forced > 0.0 and visits < math.sqrt(forced * prior) * sqrt_visits:
             score = FORCED_SCORE + prior  # the most probable forced move first
         if score > best_score:
@@ -103,9 +109,10 @@ def pruned_visits(tree, b, params, out) -> None:
     parent_visits = tree.visits[b, 0]
     sqrt_visits = math.sqrt(max(parent_visits, 1))
     fpu = fpu_value(parent_visits, tree.value_sum[b, 0], params)
-    top_score = fpu_q(tree.solved[b, top], tree.solved_value[b, top], tree.value_sum[b, top],
-                      tree.visits[b, top], fpu) + (
-        params.c_puct * tree.prior[b, top] * sqrt_visits / (1 + tree.visits[b, top]))
+    top_q = fpu_q(tree.solved[b, top], tree.solved_value[b, top], tree.value_sum[b, top],
+                  tree.visits[b, top], fpu)
+    top_score = puct_score(top_q, tree.prior[b, top], sqrt_visits, tree.visits[b, top],
+                           params.c_puct)
     for child in range(start, end):
         visits = tree.visits[b, child]
         if child == top or visits == 0:
