@@ -20,7 +20,7 @@ import pytest
 import torch
 from tiny_runs import TINY
 
-from zeroplay.games import TICTACTOE
+from zeroplay.games import STATE_SIZE, TICTACTOE
 from zeroplay.learn import actors as actors_module
 from zeroplay.learn.actors import (
     ActorError,
@@ -131,7 +131,7 @@ def test_an_actor_plays_each_batch_with_the_network_and_seed_it_is_sent(tmp_path
     actor.start()
     replies = []
     for iteration, generation, path in [(1, 1, first), (2, 2, second), (3, 1, first)]:
-        ours.send(("play", iteration, 0, generation, str(path), 11))
+        ours.send(("play", iteration, 0, generation, str(path), 11, None))
         replies.append(ours.recv())
     ours.send(("stop",))
     actor.join(timeout=30)
@@ -158,7 +158,8 @@ def _delivery(actor: int, games: int, generation: int = 0) -> Delivery:
                       value=np.tile([1.0, -1.0, 1.0], games),
                       ply=np.tile(np.arange(per_game, dtype=np.int16), games),
                       search_value=np.zeros(n, np.float32),
-                      game=np.repeat(np.arange(games, dtype=np.int32), per_game))
+                      game=np.repeat(np.arange(games, dtype=np.int32), per_game),
+                      state=np.zeros((n, STATE_SIZE), np.int64))
     stats = SelfPlayStats(games=games, positions=n, seconds=1.0, inference_seconds=0.5,
                           search_seconds=0.25, wins_first=games, draws=0, wins_second=0,
                           resignations=0, false_resignations=0, would_resign=0, moves=n)

@@ -35,6 +35,7 @@ BAD_VALUES = {
     ("selfplay", "max_considered_actions"): 0,
     ("selfplay", "gumbel_scale"): -0.5,
     ("selfplay", "forced_playouts"): -1,
+    ("selfplay", "restart_fraction"): 1.5,
     ("training", "batch_size"): 0,
     ("training", "steps_per_iteration"): 0,
     ("training", "learning_rate"): 0.0,

@@ -19,7 +19,7 @@ import torch
 from evaluators import PerfectTicTacToe
 from tiny_runs import TINY, start_selfplay_run, without
 
-from zeroplay.games import TICTACTOE
+from zeroplay.games import STATE_SIZE, TICTACTOE
 from zeroplay.learn import run as run_module
 from zeroplay.learn.config import (
     GatingConfig,
@@ -43,7 +43,8 @@ def fake_samples(rows: int, games: int = 1) -> Samples:
     return Samples(planes=np.zeros((n, 2, 3, 3), np.float32), legal=np.ones((n, 9), np.bool_),
                    policy=np.full((n, 9), 1 / 9, np.float32), value=np.zeros(n, np.float32),
                    ply=np.zeros(n, np.int16), search_value=np.zeros(n, np.float32),
-                   game=(np.arange(n) * games // n).astype(np.int32))
+                   game=(np.arange(n) * games // n).astype(np.int32),
+                   state=np.zeros((n, STATE_SIZE), np.int64))
 
 
 # ---- the replay buffer -----------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 The learner (``zeroplay.learn.run.Run``) owns the replay buffer, training, gating and the run
 folder. It orders each iteration's games from its actors (``plan``), naming the network
-they are to be played with, and takes them when it needs them (``collect``). The actors:
+they are to be played with (and the states any of them start from), and takes them when it
+needs them (``collect``). The actors:
 
 * ``InProcessActors``: the learner's own process plays the games between training phases:
   self-play and training alternate (the default; what the tests use).
@@ -104,6 +105,8 @@ class Batch:
     index: int
     generation: int
     seed: int
+    # the states its first games start from (zeroplay.learn.restarts); None: all openings
+    starts: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def key(self) -> tuple[int, int]:
@@ -189,10 +192,11 @@ class SelfPlayWorker:
         self.net, _ = load_checkpoint(checkpoint, self.game, self.device)
         self.generation = generation
 
-    def play(self, seed: int, on_game_end=None) -> tuple[int, Samples, SelfPlayStats]:
+    def play(self, seed: int, on_game_end=None, starts: np.ndarray | None = None
+             ) -> tuple[int, Samples, SelfPlayStats]:
         evaluator = NetworkEvaluator(self.net, self.device, self.precision)
         samples, stats = play_games(self.game, evaluator, self.config, seed,
-                                    on_game_end=on_game_end)
+                                    on_game_end=on_game_end, starts=starts)
         return self.generation, samples, stats
 
 
@@ -238,7 +242,8 @@ class ActorBackend(Protocol):
     remote: bool
     lag: int
 
-    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None: ...
+    def plan(self, iteration: int, generation: int, checkpoint: Path,
+             starts: np.ndarray | None = None) -> None: ...
 
     def collect(self, iteration: int, seed: int,
                 on_game_end: Callable[[], None] | None = None) -> list[Delivery]: ...
@@ -259,12 +264,16 @@ class InProcessActors:
                  precision: str):
         self.worker = SelfPlayWorker(game_name, selfplay, selfplay.games_per_iteration,
                                      str(device), precision, threads=torch.get_num_threads())
+        self.starts: dict[int, np.ndarray | None] = {}
 
-    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
+    def plan(self, iteration: int, generation: int, checkpoint: Path,
+             starts: np.ndarray | None = None) -> None:
         self.worker.set_network(generation, checkpoint)
+        self.starts[iteration] = starts
 
     def collect(self, iteration: int, seed: int, on_game_end=None) -> list[Delivery]:
-        generation, samples, stats = self.worker.play(seed, on_game_end)
+        generation, samples, stats = self.worker.play(seed, on_game_end,
+                                                      self.starts.pop(iteration, None))
         return [Delivery(0, generation, samples, stats, iteration)]
 
     def take_events(self) -> list[ActorEvent]:
@@ -324,15 +333,19 @@ class BatchCollector(ActorDeaths):
         self.misses: dict[tuple[int, int], int] = {}  # deadlines a batch's actors missed
         self.slowest = 0.0  # seconds, dispatch to delivery, of the slowest batch so far
 
-    def plan(self, iteration: int, generation: int) -> bool:
-        """Order an iteration's batches, played with ``generation`` (False: already done)."""
+    def plan(self, iteration: int, generation: int, starts: np.ndarray | None = None) -> bool:
+        """Order an iteration's batches, played with ``generation``, game ``i`` of the
+        iteration from ``starts[i]`` where given (False: already done)."""
         with self.changed:
             if iteration in self.planned or iteration in self.collected:
                 return False
             self.planned[iteration] = generation
             for index in range(self.batches):
+                first = index * self.batch_games
+                mine = None if starts is None else starts[first:first + self.batch_games]
                 bisect.insort(self.todo, Batch(iteration, index, generation,
-                                               batch_seed(self.run_seed, iteration, index)),
+                                               batch_seed(self.run_seed, iteration, index),
+                                               mine if mine is not None and len(mine) else None),
                               key=lambda batch: batch.key)
             self.changed.notify_all()
             return True
@@ -461,12 +474,13 @@ class RemoteActors:
         self.lock = threading.RLock()
         self.closing = threading.Event()
 
-    def plan(self, iteration: int, generation: int, checkpoint: Path) -> None:
-        """Order ``iteration``'s games, played with ``generation`` (whose checkpoint it is);
-        again for an iteration already ordered: nothing."""
+    def plan(self, iteration: int, generation: int, checkpoint: Path,
+             starts: np.ndarray | None = None) -> None:
+        """Order ``iteration``'s games, played with ``generation`` (whose checkpoint it is),
+        the first from ``starts``; again for an iteration already ordered: nothing."""
         with self.lock:
             self._hold_network(generation, checkpoint)
-            if self.collector.plan(iteration, generation):
+            if self.collector.plan(iteration, generation, starts):
                 self._assign()
 
     def collect(self, iteration: int, seed: int,

@@ -44,6 +44,11 @@ class SelfPlayConfig:
     # weaker play reaches, such as the Pons test sets' openings, become training positions,
     # and since every recorded move is searched no outcome is spoilt by a random one.
     random_opening_moves: int = setting(0, 0)
+    # Share of each iteration's games that start, instead of from the opening, from a
+    # position of the newest games the learner holds, drawn in proportion to the squared
+    # error of the network's value on it (Go-Exploit's restarts, aimed where the network
+    # misjudges: zeroplay.learn.restarts). 0: every game from the opening.
+    restart_fraction: float = setting(0.0, 0, 1)
     # Network outputs kept for positions met again (transpositions, shared openings, mirror
     # images): slots of the evaluation cache, 40 bytes each for Connect Four; 0 = no cache.
     cache_entries: int = setting(1 << 18, 0, 1 << 26)

@@ -49,7 +49,7 @@ def actor_loop(conn: Connection, slot: int, start: int, game_name: str,
             message = conn.recv()
             if message[0] == "stop":
                 return
-            _, iteration, index, generation, checkpoint, seed = message
+            _, iteration, index, generation, checkpoint, seed, starts = message
             worker.set_network(generation, checkpoint)
             time.sleep(pause)
             garble = garble_point(slot, start, played)
@@ -58,7 +58,8 @@ def actor_loop(conn: Connection, slot: int, start: int, game_name: str,
             elif garble == "type":
                 conn.send(("games", iteration, index, generation, "samples", "stats"))
             else:
-                generation, samples, stats = worker.play(seed, crash_point(slot, start, played))
+                generation, samples, stats = worker.play(seed, crash_point(slot, start, played),
+                                                         starts)
                 conn.send(("games", iteration, index, generation, samples, stats))
             played += 1
     except (EOFError, BrokenPipeError, ConnectionResetError):
@@ -105,7 +106,7 @@ class ProcessActors(RemoteActors):
         # One that is dead: its sentinel says so, and its batch goes back then.
         with contextlib.suppress(OSError):
             actor.conn.send(("play", batch.iteration, batch.index, batch.generation,
-                             self.checkpoints[batch.generation], batch.seed))
+                             self.checkpoints[batch.generation], batch.seed, batch.starts))
 
     def _receive(self) -> None:
         """Take the actors' batches, give them new ones, and replace the dead, the silent

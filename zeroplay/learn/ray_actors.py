@@ -46,10 +46,11 @@ class _RayWorker:
     def pid(self) -> int:
         return os.getpid()
 
-    def play(self, generation: int, checkpoint: bytes, seed: int, crash: bool = False):
+    def play(self, generation: int, checkpoint: bytes, seed: int, crash: bool = False,
+             starts=None):
         self.worker.set_network(generation, checkpoint)
         die = (lambda: os._exit(137)) if crash else None  # the test hook: as under kill -9
-        return self.worker.play(seed, die)
+        return self.worker.play(seed, die, starts)
 
 
 @dataclass(eq=False, kw_only=True)
@@ -110,7 +111,7 @@ class RayActors(RemoteActors):
         crash = self.crash_at == f"{actor.slot}:{actor.played}" and actor.start == 0
         actor.played += 1
         actor.result = actor.handle.play.remote(
-            batch.generation, self.networks[batch.generation], batch.seed, crash)
+            batch.generation, self.networks[batch.generation], batch.seed, crash, batch.starts)
 
     def _dispatch(self) -> None:
         """Take results, give idle actors the next batches, replace the lost and the

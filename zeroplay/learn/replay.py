@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from zeroplay.games import STATE_SIZE
+from zeroplay.games.base import PLY
 from zeroplay.learn.samples import Samples
 from zeroplay.util.files import atomic_write_bytes
 
@@ -56,9 +58,14 @@ def _from_arrays(data) -> Samples:
     # Files written before search values / game indices were recorded.
     search_value = data["search_value"] if "search_value" in data else data["value"]
     game = data["game"] if "game" in data else np.zeros(n, dtype=np.int32)
+    if "state" in data:
+        state = data["state"]
+    else:  # no state recorded: no game restarts there (ply -1 marks it)
+        state = np.zeros((n, STATE_SIZE), dtype=np.int64)
+        state[:, PLY] = -1
     return Samples(planes=data["planes"], legal=data["legal"], ply=data["ply"],
                    policy=data["policy"], value=data["value"], search_value=search_value,
-                   game=game)
+                   game=game, state=state)
 
 
 @dataclass

@@ -51,6 +51,7 @@ from zeroplay.learn.config import (
     validate,
 )
 from zeroplay.learn.replay import ReplayBuffer
+from zeroplay.learn.restarts import misjudged_states
 from zeroplay.learn.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported for the tests
 from zeroplay.learn.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
 from zeroplay.learn.runfolder import RunFolderError
@@ -63,6 +64,9 @@ from zeroplay.play.arena import MatchResult, play_match
 from zeroplay.search.config import SearchConfig
 from zeroplay.util.errors import UserError
 from zeroplay.util.files import atomic_write_bytes
+
+# The random stream that draws an iteration's restart states (its own, beside the seed's).
+RESTART_STREAM = 7
 
 
 class RunError(RunFolderError):
@@ -126,6 +130,7 @@ class Run:
         self.actor_settings = actors or ActorSettings()
         # started with the first iteration (zeroplay.learn.backends.make_actors)
         self._actors: ActorBackend | None = None
+        self._ordered: set[int] = set()  # iterations whose games these actors were given
         self.clock = runfolder.RunClock()  # the run's wall time, over all its sessions
 
     # ---- starting and resuming ----------------------------------------------------------
@@ -311,9 +316,14 @@ class Run:
         actors = self.actors()
         ahead = [iteration, iteration + 1] if actors.remote else [iteration]
         for planned in ahead:
+            if planned in self._ordered:
+                continue
             if self._target is None or planned <= self._target or planned == iteration:
-                generation = self._best_after(planned - 1 - actors.lag)
-                actors.plan(planned, generation, self._checkpoint(generation))
+                source = planned - 1 - actors.lag  # the newest iteration committed by now
+                generation = self._best_after(source)
+                actors.plan(planned, generation, self._checkpoint(generation),
+                            self._restart_states(planned, source, generation))
+                self._ordered.add(planned)
         started = time.perf_counter()
         games = self.config.selfplay.games_per_iteration
         with self._bar(games, f"{self._label(iteration)} self-play") as bar:
@@ -328,6 +338,22 @@ class Run:
                                 "per_actor": actor_summary(deliveries, iteration),
                                 "events": events}
 
+    def _restart_states(self, planned: int, source: int, generation: int
+                        ) -> np.ndarray | None:
+        """The states that ``selfplay.restart_fraction`` of iteration ``planned``'s games
+        start from: positions of iteration ``source``'s games (those trained on), drawn by
+        the value error of ``generation``, the network that plays them (None: no restarts;
+        always so in the first iteration)."""
+        cfg = self.config
+        count = round(cfg.selfplay.restart_fraction * cfg.selfplay.games_per_iteration)
+        part = next((p for p in self.buffer.parts if p.iteration == source), None)
+        if not count or part is None:
+            return None
+        net, _ = load_checkpoint(self._checkpoint(generation), self.game, self.device)
+        rng = np.random.default_rng([cfg.seed, planned, RESTART_STREAM])
+        states = misjudged_states(net, part.train, cfg.training, count, rng, self.dtype)
+        return states if len(states) else None
+
     def _best_after(self, iteration: int) -> int:
         """The best generation once ``iteration`` had committed (0 before the first)."""
         if iteration >= self.iteration:
@@ -340,6 +366,7 @@ class Run:
     def actors(self) -> ActorBackend:
         """The self-play actors, started on first use."""
         if self._actors is None:
+            self._ordered = set()
             self._actors = make_actors(self.actor_settings, self.config.game,
                                        self.config.selfplay, self.device, self.precision,
                                        self.config.seed)

@@ -14,7 +14,7 @@ from typing import Self
 
 import numpy as np
 
-from zeroplay.games import Game
+from zeroplay.games import STATE_SIZE, Game
 
 
 @dataclass(kw_only=True)
@@ -54,13 +54,15 @@ class Positions:
 @dataclass(kw_only=True)
 class Samples(Positions):
     """AlphaZero's training targets: search policies, value targets (the outcome), the root
-    search's value (training can mix it into the value target) and the game each sample
-    came from."""
+    search's value (training can mix it into the value target), the game each sample
+    came from and its state (where a later game can start: ``zeroplay.learn.restarts``)."""
 
     policy: np.ndarray  # (n, actions) float32
     value: np.ndarray  # (n,) float32: final result from that position's side to move
     search_value: np.ndarray  # (n,) float32: root value (the proven one where solved)
     game: np.ndarray  # (n,) int32: the game it came from (its index in its iteration)
+    # (n, STATE_SIZE) int64: the game state; a ply of -1 where none was recorded (older files)
+    state: np.ndarray
 
     @classmethod
     def empty(cls, game: Game) -> Samples:
@@ -68,7 +70,8 @@ class Samples(Positions):
                    policy=np.zeros((0, game.num_actions), dtype=np.float32),
                    value=np.zeros(0, dtype=np.float32),
                    search_value=np.zeros(0, dtype=np.float32),
-                   game=np.zeros(0, dtype=np.int32))
+                   game=np.zeros(0, dtype=np.int32),
+                   state=np.zeros((0, STATE_SIZE), dtype=np.int64))
 
 
 @dataclass(kw_only=True)

@@ -36,6 +36,7 @@ class SelfPlayStats:
     evaluator_calls: int = 0  # batches of leaves handed to the evaluator
     leaves_evaluated: int = 0  # leaves in them (their mean size: the batch the network sees)
     moves: int = 0  # moves played, recorded or not
+    restarts: int = 0  # games begun from a given state (zeroplay.learn.restarts)
 
     @property
     def mean_batch(self) -> float:
@@ -63,7 +64,7 @@ def game_samples(game: Game, index: int, history: list, winner: int,
     """One game's training samples. The value target is the final outcome, except for the
     first ``before_random`` positions (those before the game's last random move), which
     take their own search value: a random move's result is not theirs to learn."""
-    planes, legal, policy, players, plies, values = zip(*history, strict=True)
+    planes, legal, policy, players, plies, values, states = zip(*history, strict=True)
     outcome = np.array([0.0 if winner == 0 else (1.0 if p == winner else -1.0)
                         for p in players], dtype=np.float32)
     search_value = np.array(values, dtype=np.float32)
@@ -71,7 +72,7 @@ def game_samples(game: Game, index: int, history: list, winner: int,
     return Samples(planes=np.stack(planes), legal=np.stack(legal),
                    ply=np.array(plies, dtype=np.int16), policy=np.stack(policy),
                    value=outcome, search_value=search_value,
-                   game=np.full(len(outcome), index, dtype=np.int32))
+                   game=np.full(len(outcome), index, dtype=np.int32), state=np.stack(states))
 
 
 def random_opening(game: Game, plies: int, rng: np.random.Generator) -> np.ndarray:
@@ -93,10 +94,13 @@ def play_games(
     cfg: SelfPlayConfig,
     seed: int,
     on_game_end: Callable[[], None] | None = None,
+    starts: np.ndarray | None = None,
 ) -> tuple[Samples, SelfPlayStats]:
     """Play ``cfg.games_per_iteration`` games of self-play on ``cfg.parallel_games`` game
     slots searched together (0: every game at once, in lock-step); a slot whose game ends
-    starts the next game at once, so the batch stays full until the last game has begun."""
+    starts the next game at once, so the batch stays full until the last game has begun.
+    Game ``i`` begins from ``starts[i]`` where given (a state array a row; the games
+    beyond them from the opening)."""
     start = time.perf_counter()
     if cfg.cache_entries > 0:  # valid for this call: the network does not change within it
         evaluator = CachedEvaluator(evaluator, game, cfg.cache_entries)
@@ -107,9 +111,9 @@ def play_games(
     rng = np.random.default_rng(seed)
     may_resign = rng.random(num_games) >= cfg.no_resign_fraction
     would_resign_player = [0] * num_games
-    history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float]]] = [
-        [] for _ in range(num_games)
-    ]
+    history: list[list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int, float,
+                             np.ndarray]]] = [[] for _ in range(num_games)]
+    restarts = 0 if starts is None else min(len(starts), num_games)
     winners: list[int | None] = [None] * num_games
     resigned = [False] * num_games
     before_random = [0] * num_games
@@ -122,9 +126,12 @@ def play_games(
     def begin(slot: int) -> None:
         nonlocal started
         game_of[slot], started = started, started + 1
-        plies = (int(rng.integers(0, cfg.random_opening_moves + 1))
-                 if cfg.random_opening_moves else 0)
-        states[slot] = random_opening(game, plies, rng)
+        if game_of[slot] < restarts:
+            states[slot] = starts[game_of[slot]]
+        else:
+            plies = (int(rng.integers(0, cfg.random_opening_moves + 1))
+                     if cfg.random_opening_moves else 0)
+            states[slot] = random_opening(game, plies, rng)
         searcher.set_root(slot, states[slot])
 
     def end(slot: int, winner: int | None) -> bool:
@@ -163,7 +170,7 @@ def play_games(
                 exact = cfg.proven_targets and out.has_exact_policy[row]
                 target = (out.exact_policy if exact else out.policy)[row].astype(np.float32)
                 history[index].append((game.encode(state), game.legal_mask(state), target,
-                                       player, int(state[PLY]), value))
+                                       player, int(state[PLY]), value, state.copy()))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[index]:
                     resigned[index] = True
@@ -207,6 +214,6 @@ def play_games(
         cache_lookups=getattr(evaluator, "lookups", 0),
         cache_hits=getattr(evaluator, "hits", 0),
         evaluator_calls=searcher.evaluator_calls,
-        leaves_evaluated=searcher.leaves_evaluated, moves=moves_played,
+        leaves_evaluated=searcher.leaves_evaluated, moves=moves_played, restarts=restarts,
     )  # fmt: skip
     return samples, stats
