@@ -319,7 +319,8 @@ class Run:
             if planned in self._ordered:
                 continue
             if self._target is None or planned <= self._target or planned == iteration:
-                source = planned - 1 - actors.lag  # the newest iteration committed by now
+                # the newest iteration committed when these games are first ordered
+                source = planned - 1 - actors.lag
                 generation = self._best_after(source)
                 actors.plan(planned, generation, self._checkpoint(generation),
                             self._restart_states(planned, source, generation))
