@@ -18,25 +18,16 @@ import torch
 from zeroplay.games.base import PLY
 from zeroplay.learn.config import TrainingConfig
 from zeroplay.learn.samples import Samples
-from zeroplay.learn.training import value_target
+from zeroplay.learn.training import network_outputs, value_target
 from zeroplay.net.network import PolicyValueNet
-
-ROWS_PER_CALL = 4096  # positions a network call evaluates (bounds its memory)
 
 
 def value_errors(net: PolicyValueNet, samples: Samples, cfg: TrainingConfig,
                  dtype: torch.dtype = torch.float32) -> np.ndarray:
     """Each sample's squared error of the network's value against its value target (the
     target training uses: ``zeroplay.learn.training.value_target``)."""
-    device = next(net.parameters()).device
-    values = []
-    net.eval()
-    with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16,
-                                         enabled=dtype == torch.bfloat16):
-        for first in range(0, len(samples), ROWS_PER_CALL):
-            planes = torch.from_numpy(samples.planes[first:first + ROWS_PER_CALL])
-            values.append(net(planes.to(device))[1].float().cpu().numpy().reshape(-1))
-    predicted = np.concatenate(values) if values else np.zeros(0, dtype=np.float32)
+    _, values = network_outputs(net, samples.planes, dtype)
+    predicted = values.float().cpu().numpy().reshape(-1)
     return (predicted - value_target(samples, cfg)) ** 2
 
 

@@ -54,15 +54,32 @@ def losses(logits: torch.Tensor, value: torch.Tensor, legal: torch.Tensor,
     return log_p, policy_loss, value_loss
 
 
+ROWS_PER_CALL = 4096  # positions one forward pass of ``network_outputs`` takes at most
+
+
+def network_outputs(net: PolicyValueNet, planes: np.ndarray,
+                    dtype: torch.dtype = torch.float32) -> tuple[torch.Tensor, torch.Tensor]:
+    """The network's logits and values for ``planes``, in evaluation mode, without
+    gradients (under bfloat16 autocast when ``dtype`` is bfloat16), in forward passes of at
+    most ``ROWS_PER_CALL`` positions."""
+    device = next(net.parameters()).device
+    net.eval()
+    logits, values = [], []
+    with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16,
+                                         enabled=dtype == torch.bfloat16):
+        for first in range(0, max(1, len(planes)), ROWS_PER_CALL):  # none: one empty pass
+            out = net(torch.from_numpy(planes[first:first + ROWS_PER_CALL]).to(device))
+            logits.append(out[0])
+            values.append(out[1])
+    return torch.cat(logits), torch.cat(values)
+
+
 def held_out_losses(net: PolicyValueNet, samples: Samples, cfg: TrainingConfig,
                     dtype: torch.dtype = torch.float32) -> dict[str, float]:
     """The policy and value losses on samples never trained on (the held-out games), with
     the value target training uses: a gap to the training losses is over-fitting."""
     device = next(net.parameters()).device
-    net.eval()
-    with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16,
-                                         enabled=dtype == torch.bfloat16):
-        logits, value = net(torch.from_numpy(samples.planes).to(device))
+    logits, value = network_outputs(net, samples.planes, dtype)
     _, policy_loss, value_loss = losses(
         logits, value, torch.from_numpy(samples.legal).to(device),
         torch.from_numpy(samples.policy).to(device),
