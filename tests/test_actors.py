@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from tiny_runs import TINY
+from tiny_runs import TINY, selfplay_command
 
 from zeroplay.games import STATE_SIZE, TICTACTOE
 from zeroplay.learn import actors as actors_module
@@ -34,7 +34,6 @@ from zeroplay.learn.actors import (
 )
 from zeroplay.learn.config import (
     GatingConfig,
-    RunConfig,
     SelfPlayConfig,
     TrainingConfig,
     to_toml,
@@ -409,24 +408,14 @@ def test_a_ray_run_replaces_an_actor_killed_mid_batch(tmp_path):
     _check_run(folder, metrics, replacement_delivers=False)
 
 
-def _run(folder: Path, config: RunConfig, backend: list[str], env: dict) -> None:
-    config_path = folder.parent / f"{folder.name}.toml"
-    config_path.write_text(to_toml(config))
-    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
-               "--run", str(folder), "--config", str(config_path), "--quiet",
-               "--precision", "float32", "--device", "cpu", *backend]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "OMP_NUM_THREADS": "1", **env})
-    assert done.returncode == 0, done.stderr[-2000:]
-
-
 def test_a_workers_run_is_the_same_for_a_seed_whoever_is_the_bottleneck(tmp_path):
     # The actor slowed, then the learner: every iteration's games, and so every network,
     # must be the same, although the second time the actor could play ahead.
     config = replace(RUN, iterations=3)
     folders = {who: tmp_path / who for who in ("actor", "learner")}
     for who, folder in folders.items():
-        _run(folder, config, ["--workers", "1"], {actors_module.ACTOR_DELAY_ENV: f"{who}:0.5"})
+        selfplay_command(folder, config, ["--workers", "1"],
+                         {actors_module.ACTOR_DELAY_ENV: f"{who}:0.5"})
     for iteration in range(1, config.iterations + 1):
         a, b = (read_samples(f / "samples" / f"{iteration:04d}.npz") for f in folders.values())
         assert len(a) == len(b), f"iteration {iteration}: {len(a)} against {len(b)} positions"

@@ -4,18 +4,15 @@ misjudged, drawn by the learner when it orders an iteration's games."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
-from tiny_runs import TINY, start_selfplay_run
+from tiny_runs import TINY, selfplay_command, start_selfplay_run
 
 from zeroplay.games import STATE_SIZE, TICTACTOE
-from zeroplay.learn.config import GatingConfig, TrainingConfig, to_toml
+from zeroplay.learn.config import GatingConfig, TrainingConfig
 from zeroplay.learn.replay import held_out_rows, read_samples
 from zeroplay.learn.restarts import misjudged_states, value_errors
 from zeroplay.learn.samples import Samples
@@ -118,14 +115,7 @@ WORKERS_RUN = replace(RESTARTED, iterations=3,
 
 
 def _selfplay(folder: Path, iterations: int) -> None:
-    config = folder.parent / "config.toml"
-    config.write_text(to_toml(WORKERS_RUN))
-    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
-               "--run", str(folder), "--config", str(config), "--quiet", "--workers", "1",
-               "--iterations", str(iterations), "--precision", "float32", "--device", "cpu"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "OMP_NUM_THREADS": "1"})
-    assert done.returncode == 0, done.stderr[-2000:]
+    selfplay_command(folder, WORKERS_RUN, ["--workers", "1", "--iterations", str(iterations)])
 
 
 def test_an_actors_restarts_are_the_same_when_the_run_is_resumed(tmp_path):

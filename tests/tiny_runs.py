@@ -6,6 +6,9 @@ policy-gradient run, and how the tests start each in a folder."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,6 +21,7 @@ from zeroplay.learn.config import (
     RunConfig,
     SelfPlayConfig,
     TrainingConfig,
+    to_toml,
 )
 from zeroplay.net.network import NetworkConfig
 
@@ -55,6 +59,21 @@ def start_selfplay_run(folder: Path, config: RunConfig = TINY):
 
     return Run.open(folder, "tictactoe", config, torch.device("cpu"), quiet=True,
                     precision="float32")
+
+
+def selfplay_command(folder: Path, config: RunConfig, flags: list[str],
+                     env: dict | None = None) -> None:
+    """``zeroplay selfplay`` on tic-tac-toe in its own process, quiet, in float32 on the CPU,
+    with ``config`` (written beside ``folder``), the extra ``flags`` and environment
+    variables ``env``; it must succeed."""
+    config_path = folder.parent / f"{folder.name}.toml"
+    config_path.write_text(to_toml(config))
+    command = [sys.executable, "-m", "zeroplay.cli.main", "selfplay", "--game", "tictactoe",
+               "--run", str(folder), "--config", str(config_path), "--quiet", *CPU_FLAGS,
+               *flags]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
+    assert done.returncode == 0, done.stderr[-2000:]
 
 
 def start_pg_run(folder: Path, settings: dict = TINY_PG, algo: str = "a2c"):
