@@ -24,7 +24,7 @@ mistake rates are quoted on, mistake-possible positions only:
 
 ``--record FILE`` appends a record (docs/results/README.md): experiment ``raw-ablation``,
 shown in docs/RESULTS.md ("Weight averaging", "A time budget"), or ``agent-ablation`` with
-``--sims``, which has no experiment file or table yet (the first record of it needs both).
+``--sims`` (its table in docs/RESULTS.md, "The agent against the shipped one").
 """
 
 from __future__ import annotations
@@ -110,6 +110,9 @@ def compare(networks: dict[str, str], sets: dict[str, PositionSet], sims: int = 
                 figures[by_set][label] = {
                     set_name: int(e[positions.set_index == index].sum())
                     for index, set_name in enumerate(positions.set_names)}
+            figures[f"{by_set}_positions"] = {
+                set_name: int((positions.set_index == index).sum())
+                for index, set_name in enumerate(positions.set_names)}
     figures["reference"] = reference
     return figures
 

@@ -9,6 +9,7 @@ import torch
 from benchmark_script import load_benchmark
 
 from zeroplay.evaluate.mistakes import range_positions
+from zeroplay.evaluate.results import TABLES
 from zeroplay.games import get_game
 from zeroplay.net.checkpoint import save_checkpoint
 from zeroplay.net.network import NetworkConfig, PolicyValueNet
@@ -63,3 +64,14 @@ def test_agents_compare_on_the_same_positions_with_each_category_counted(tmp_pat
     assert set(by_set["shipped"]) == set(every_twentieth.set_names) and len(by_set["shipped"]) == 6
     for label, mistakes in entry["mistakes"].items():
         assert sum(by_set[label].values()) == mistakes
+    assert figures["certify_by_set_positions"] == {name: 10 for name in every_twentieth.set_names}
+    # Its record's table row (docs/RESULTS.md, "The agent against the shipped one").
+    sample = {"sims": 16, "networks": three_networks(tmp_path)}
+    figures["sets"]["tune"] = entry   # the table reads both sets; certify twice will do
+    table = TABLES["agent-ablation"]({"agent-ablation": [
+        {"label": "test", "figures": figures, "sample": sample, "commit": "0123456",
+         "date": "2026-12-24 07:00 UTC"}]})
+    shipped = by_set["shipped"]["Test_L1_R3"]
+    assert f"B-H {shipped}/10 ({100 * shipped / 10:.1f}%)" in table.splitlines()[2]
+    untrained = entry["mistakes"]["untrained"]
+    assert f"| test | untrained | 16 | {untrained} ({100 * untrained / 60:.1f}%, " in table

@@ -516,6 +516,44 @@ def raw_ablation(records: Records) -> str:
                      "commit, date"), rows)
 
 
+def short_set_name(name: str) -> str:
+    """'Test_L1_R3' (Begin-Hard) as 'B-H'."""
+    return "-".join(word[0] for word in PONS_SETS[name].split("-"))
+
+
+def agent_ablation(records: Records) -> str:
+    """Agents (a search at the record's simulations) on the same mistake-possible positions,
+    each against the record's first (paired), with the certification set by category."""
+    rows = []
+    for record in records["agent-ablation"]:
+        figures = record["figures"]
+        sets, reference = figures["sets"], figures["reference"]
+        sizes = figures["certify_by_set_positions"]
+        for network in record["sample"]["networks"]:
+            cells = []
+            for name in ("tune", "certify"):
+                entry = sets[name]
+                mistakes = entry["mistakes"][network]
+                share, interval = rate(mistakes, entry["positions"])
+                cells.append(f"{mistakes} ({share}, {interval})")
+            by_set = figures["certify_by_set"][network]
+            cells.append(", ".join(
+                f"{short_set_name(name)} {found}/{sizes[name]} ({percent(found / sizes[name])}%)"
+                for name, found in by_set.items()))
+            for name in ("tune", "certify"):
+                pair = sets[name]["pairs"].get(network)
+                cells.append("reference" if network == reference else
+                             f"{pair['only_reference']} / {pair['only_this']}, "
+                             f"p = {pair['p']:.2g}")
+            rows.append((record["label"], network, record["sample"]["sims"], *cells,
+                         provenance(record)))
+    return markdown(("comparison", "network", "simulations",
+                     "tune: Pons' first 200 mistake-possible a set (of 1,200)",
+                     "certify (of 1,200 mistake-possible)", "certify by category",
+                     "tune: only the reference erred / only this", "certify: the same",
+                     "commit, date"), rows)
+
+
 def shipped_set(records: Records) -> str:
     """Each network on the 300 positions ``zeroplay eval`` ships, at its defaults and raw."""
     rows = []
@@ -641,6 +679,7 @@ TABLES: dict[str, Callable[[Records], str]] = {
     "othello6-summary": othello6_summary,
     "othello6-mistakes": othello6_mistakes,
     "connect4-playout": connect4_playout,
+    "agent-ablation": agent_ablation,
 }
 
 
