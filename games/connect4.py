@@ -221,7 +221,8 @@ CONNECT4 = GAME = ConnectFour(
     # The configuration ``zeroplay selfplay --game connect4`` starts from.
     run_defaults=read_run_defaults(Path(__file__).with_suffix(".toml")),
     pg_recipes=Path(__file__).with_suffix(".pg.toml"),
-    # 800 simulations and half the leaf value from playouts: README, "Shipped checkpoints".
+    # 800 simulations and half the leaf value from playouts: docs/results/HISTORY.md, "Mixed
+    # leaf evaluation", and docs/RESULTS.md, "The agent's search settings".
     agent_defaults=AgentDefaults(simulations=800, rollout_weight=0.5, opening_moves=2),
     title="Connect Four",
     move_help="a column number 1-7",
