@@ -24,7 +24,7 @@ mistake rates are quoted on, mistake-possible positions only:
 
 ``--record FILE`` appends a record (docs/results/README.md): experiment ``raw-ablation``,
 shown in docs/RESULTS.md ("Weight averaging", "A time budget"), or ``agent-ablation`` with
-``--sims`` (its table in docs/RESULTS.md, "The agent against the shipped one").
+``--sims`` (its table in docs/RESULTS.md, "The recipe of 2026-12-24 over 180 iterations").
 """
 
 from __future__ import annotations

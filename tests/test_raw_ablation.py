@@ -65,7 +65,7 @@ def test_agents_compare_on_the_same_positions_with_each_category_counted(tmp_pat
     for label, mistakes in entry["mistakes"].items():
         assert sum(by_set[label].values()) == mistakes
     assert figures["certify_by_set_positions"] == {name: 10 for name in every_twentieth.set_names}
-    # Its record's table row (docs/RESULTS.md, "The agent against the shipped one").
+    # Its record's table row (docs/RESULTS.md, "The recipe of 2026-12-24 over 180 iterations").
     sample = {"sims": 16, "networks": three_networks(tmp_path)}
     figures["sets"]["tune"] = entry   # the table reads both sets; certify twice will do
     table = TABLES["agent-ablation"]({"agent-ablation": [
