@@ -69,6 +69,21 @@ def rate(mistakes: int, positions: int) -> tuple[str, str]:
     return f"{percent(mistakes / positions)}%", f"{percent(low)}-{percent(high)}%"
 
 
+def counted_rate(mistakes: int, positions: int) -> str:
+    """'N (rate, interval)': a count with its rate and Wilson 95% interval, in percent."""
+    share, interval = rate(mistakes, positions)
+    return f"{mistakes} ({share}, {interval})"
+
+
+def paired(sets: dict, name: str, network: str, reference: str) -> str:
+    """An ablation's cell for NETWORK on set NAME against REFERENCE: the positions only the
+    reference erred in / only this network did, with McNemar's p."""
+    if network == reference:
+        return "reference"
+    pair = sets[name]["pairs"][network]
+    return f"{pair['only_reference']} / {pair['only_this']}, p = {pair['p']:.2g}"
+
+
 def count(value: int) -> str:
     return f"{value:,}"
 
@@ -497,17 +512,9 @@ def raw_ablation(records: Records) -> str:
     for record in records["raw-ablation"]:
         sets, reference = record["figures"]["sets"], record["figures"]["reference"]
         for network in record["sample"]["networks"]:
-            cells = []
-            for name in ("tune", "pons", "certify"):
-                entry = sets[name]
-                mistakes = entry["mistakes"][network]
-                share, interval = rate(mistakes, entry["positions"])
-                cells.append(f"{mistakes} ({share}, {interval})")
-            for name in ("pons", "certify"):
-                pair = sets[name]["pairs"].get(network)
-                cells.append("reference" if network == reference else
-                             f"{pair['only_reference']} / {pair['only_this']}, "
-                             f"p = {pair['p']:.2g}")
+            cells = [counted_rate(sets[name]["mistakes"][network], sets[name]["positions"])
+                     for name in ("tune", "pons", "certify")]
+            cells += [paired(sets, name, network, reference) for name in ("pons", "certify")]
             rows.append((record["label"], network, *cells, provenance(record)))
     return markdown(("comparison", "network", "tune: Pons' first 200 a set, all (of 1,200)",
                      "pons: all of his, all counted (of 5,690)",
@@ -530,21 +537,13 @@ def agent_ablation(records: Records) -> str:
         sets, reference = figures["sets"], figures["reference"]
         sizes = figures["certify_by_set_positions"]
         for network in record["sample"]["networks"]:
-            cells = []
-            for name in ("tune", "certify"):
-                entry = sets[name]
-                mistakes = entry["mistakes"][network]
-                share, interval = rate(mistakes, entry["positions"])
-                cells.append(f"{mistakes} ({share}, {interval})")
+            cells = [counted_rate(sets[name]["mistakes"][network], sets[name]["positions"])
+                     for name in ("tune", "certify")]
             by_set = figures["certify_by_set"][network]
             cells.append(", ".join(
                 f"{short_set_name(name)} {found}/{sizes[name]} ({percent(found / sizes[name])}%)"
                 for name, found in by_set.items()))
-            for name in ("tune", "certify"):
-                pair = sets[name]["pairs"].get(network)
-                cells.append("reference" if network == reference else
-                             f"{pair['only_reference']} / {pair['only_this']}, "
-                             f"p = {pair['p']:.2g}")
+            cells += [paired(sets, name, network, reference) for name in ("tune", "certify")]
             rows.append((record["label"], network, record["sample"]["sims"], *cells,
                          provenance(record)))
     return markdown(("comparison", "network", "simulations",
@@ -564,8 +563,7 @@ def shipped_set(records: Records) -> str:
             stages = figures.get(f"{kind}_stages")
             mistakes = (sum(stage["mistakes"] for stage in stages.values()) if stages
                         else figures[f"{kind}_mistakes"])
-            share, interval = rate(mistakes, positions)
-            cells += [f"{mistakes} ({share}, {interval})",
+            cells += [counted_rate(mistakes, positions),
                       ", ".join(str(stage["mistakes"]) for stage in stages.values())
                       if stages else "-"]
         rows.append((record["label"], *cells, provenance(record)))
