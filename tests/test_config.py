@@ -52,6 +52,7 @@ BAD_VALUES = {
     ("selfplay", "cheap_simulations"): 0,
     ("training", "value_target_search_weight"): "nan",
     ("training", "weight_average"): 1.0,  # a decay of 1 would never move
+    ("training", "reanalyse_positions"): -1,
     ("gating", "games"): -1,
     ("gating", "simulations"): 0,
     ("gating", "threshold"): 1.2,

@@ -11,13 +11,12 @@ import os
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from evaluators import PerfectTicTacToe
-from tiny_runs import TINY, start_selfplay_run, without
+from tiny_runs import TINY, assert_same, folder_contents, start_selfplay_run
 
 from zeroplay.games import STATE_SIZE, TICTACTOE
 from zeroplay.learn import run as run_module
@@ -255,48 +254,6 @@ def test_random_openings_start_games_at_many_plies_none_recorded_or_over():
 
 WRITE_POINTS = ["saving:checkpoint", "saving:optimizer", "saving:samples", "saving:metrics",
                 "saving:state", "saving:best", "saving:cleanup"]
-TIMINGS = {"seconds", "wall_seconds", "games_per_second", "positions_per_second",
-           "inference_seconds", "search_seconds"}
-
-
-def _without_timings(value):
-    return without(value, TIMINGS.__contains__)
-
-
-def folder_contents(folder: Path) -> dict:
-    """What a resumed run must reproduce: files present, metrics without timings, the
-    state without wall time, the buffer's rows, the best network's and last network's
-    weights."""
-    state = json.loads((folder / "state.json").read_text())
-    state.pop("wall_seconds")
-    metrics = [_without_timings(json.loads(line))
-               for line in (folder / "metrics.jsonl").read_text().splitlines()]
-    rows = {i: read_samples(folder / "samples" / f"{i:04d}.npz")
-            for i in state["replay"]["iterations"]}
-
-    def weights(name):
-        return torch.load(folder / name, weights_only=True)["weights"]
-
-    return {"files": sorted(str(p.relative_to(folder)) for p in folder.rglob("*")),
-            "state": state, "metrics": metrics, "rows": rows,
-            "best": weights("best.pt"), "last": weights(f"gen_{state['iteration']:04d}.pt"),
-            "trained": weights(state["trained"]) if state.get("trained") else {}}
-
-
-def assert_same(a: dict, b: dict) -> None:
-    assert a["files"] == b["files"]
-    assert a["state"] == b["state"]
-    assert a["metrics"] == b["metrics"]
-    assert a["rows"].keys() == b["rows"].keys()
-    for i in a["rows"]:
-        for name in Samples.field_names():
-            assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
-    for which in ("best", "last", "trained"):
-        assert a[which].keys() == b[which].keys()
-        for key, tensor in a[which].items():
-            assert torch.equal(tensor, b[which][key]), (which, key)
-
-
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> dict:
     """The uninterrupted run's folder after iterations 2 and 3."""

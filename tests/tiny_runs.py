@@ -6,6 +6,7 @@ policy-gradient run, and how the tests start each in a folder."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from zeroplay.learn.config import (
@@ -23,6 +25,8 @@ from zeroplay.learn.config import (
     TrainingConfig,
     to_toml,
 )
+from zeroplay.learn.replay import ReplayBuffer, read_reanalysis, read_samples
+from zeroplay.learn.samples import Samples
 from zeroplay.net.network import NetworkConfig
 
 TINY_NET = NetworkConfig(blocks=1, channels=8, value_hidden=8)
@@ -91,3 +95,49 @@ def without(value: Any, drop: Callable[[str], bool]) -> Any:
     if isinstance(value, list):
         return [without(v, drop) for v in value]
     return value
+
+
+TIMINGS = {"seconds", "wall_seconds", "games_per_second", "positions_per_second",
+           "inference_seconds", "search_seconds"}
+
+
+def folder_contents(folder: Path) -> dict:
+    """What a resumed self-play run must reproduce: files present, metrics without timings,
+    the state without wall time, the buffer's rows and reanalyses, the best network's and
+    last network's weights."""
+    state = json.loads((folder / "state.json").read_text())
+    state.pop("wall_seconds")
+    metrics = [without(json.loads(line), TIMINGS.__contains__)
+               for line in (folder / "metrics.jsonl").read_text().splitlines()]
+    rows = {i: read_samples(ReplayBuffer.path(folder, i))
+            for i in state["replay"]["iterations"]}
+    reanalyses = {i: read_reanalysis(ReplayBuffer.reanalysis_path(folder, i))
+                  for i in state["replay"].get("reanalysed", [])}
+
+    def weights(name):
+        return torch.load(folder / name, weights_only=True)["weights"]
+
+    return {"files": sorted(str(p.relative_to(folder)) for p in folder.rglob("*")),
+            "state": state, "metrics": metrics, "rows": rows, "reanalyses": reanalyses,
+            "best": weights("best.pt"), "last": weights(f"gen_{state['iteration']:04d}.pt"),
+            "trained": weights(state["trained"]) if state.get("trained") else {}}
+
+
+def assert_same(a: dict, b: dict) -> None:
+    """Two ``folder_contents`` are equal, array by array and tensor by tensor."""
+    assert a["files"] == b["files"]
+    assert a["state"] == b["state"]
+    assert a["metrics"] == b["metrics"]
+    assert a["rows"].keys() == b["rows"].keys()
+    for i in a["rows"]:
+        for name in Samples.field_names():
+            assert np.array_equal(getattr(a["rows"][i], name), getattr(b["rows"][i], name))
+    assert a["reanalyses"].keys() == b["reanalyses"].keys()
+    for i in a["reanalyses"]:
+        for name in ("source", "rows", "policy", "search_value"):
+            assert np.array_equal(getattr(a["reanalyses"][i], name),
+                                  getattr(b["reanalyses"][i], name))
+    for which in ("best", "last", "trained"):
+        assert a[which].keys() == b[which].keys()
+        for key, tensor in a[which].items():
+            assert torch.equal(tensor, b[which][key]), (which, key)

@@ -108,6 +108,10 @@ class TrainingConfig:
     # trained weights. 0: the trained weights themselves.
     weight_average: float = setting(0.0, 0, 1, open_high=True)
     augment: bool = True  # a random board symmetry for every sample
+    # Reanalysis (zeroplay.learn.reanalyse): before each iteration's games, this many
+    # positions drawn from the window are searched again with the newest network, as
+    # self-play searches, and take that search's policy target and search value. 0: none.
+    reanalyse_positions: int = setting(0, 0)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,11 @@ Each iteration's samples are written once, to ``samples/NNNN.npz`` (NNNN: the it
 and never rewritten; the run's ``state.json`` names the iterations the window holds, so a
 file left by an iteration that never committed is ignored (and overwritten when it is
 played again).
+
+Reanalysis (``zeroplay.learn.reanalyse``) gives some rows new targets; those are kept beside
+the samples, never in their files: ``samples/reanalysis_NNNN.npz`` holds iteration NNNN's new
+targets, and a loaded window applies the files ``state.json`` names in order, so the window a
+resumed run reads is the one it committed.
 """
 
 from __future__ import annotations
@@ -69,6 +74,33 @@ def _from_arrays(data) -> Samples:
 
 
 @dataclass
+class Reanalysis:
+    """New targets for some rows of the window: row ``rows[i]`` of iteration ``source[i]``'s
+    training samples gets ``policy[i]`` and ``search_value[i]``."""
+
+    source: np.ndarray  # (n,) int64: the iteration whose samples the row belongs to
+    rows: np.ndarray  # (n,) int64: the row in that iteration's training samples
+    policy: np.ndarray  # (n, actions) float32
+    search_value: np.ndarray  # (n,) float32
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def write_reanalysis(path: Path, reanalysis: Reanalysis) -> None:
+    def write(handle):
+        np.savez(handle, source=reanalysis.source, rows=reanalysis.rows,
+                 policy=reanalysis.policy, search_value=reanalysis.search_value)
+    atomic_write_bytes(path, write)
+
+
+def read_reanalysis(path: Path) -> Reanalysis:
+    with np.load(path) as data:
+        return Reanalysis(source=data["source"], rows=data["rows"], policy=data["policy"],
+                          search_value=data["search_value"])
+
+
+@dataclass
 class Part:
     """One iteration's samples: those trained on, and its held-out games."""
 
@@ -98,6 +130,8 @@ class ReplayBuffer:
         self.held_out_every = held_out_every
         self.held_out_iterations = held_out_iterations
         self.parts: list[Part] = []
+        # (iteration, its new targets), oldest first: those that still touch the window
+        self.reanalyses: list[tuple[int, Reanalysis]] = []
         self.positions_seen = 0  # every position ever added, evicted or not
         self._train: Samples | None = None  # the concatenation, rebuilt when parts change
 
@@ -122,6 +156,44 @@ class ReplayBuffer:
         ):
             self.parts.pop(0)
             self._train = None
+        oldest = self.parts[0].iteration if self.parts else 0
+        self.reanalyses = [(i, r) for i, r in self.reanalyses
+                           if len(r) and int(r.source.max()) >= oldest]
+
+    def draw_for_reanalysis(self, count: int, rng: np.random.Generator
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Up to ``count`` distinct training rows of the window that recorded their state,
+        drawn uniformly: their iterations, their rows in those iterations' training samples
+        and their states."""
+        sources, rows = [], []
+        for part in self.parts:
+            usable = np.flatnonzero(part.train.state[:, PLY] >= 0)
+            sources.append(np.full(len(usable), part.iteration, dtype=np.int64))
+            rows.append(usable.astype(np.int64))
+        if not rows:
+            return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                    np.zeros((0, STATE_SIZE), dtype=np.int64))
+        source, row = np.concatenate(sources), np.concatenate(rows)
+        picks = np.sort(rng.choice(len(row), size=min(count, len(row)), replace=False))
+        source, row = source[picks], row[picks]
+        states = np.zeros((len(row), STATE_SIZE), dtype=np.int64)
+        for part in self.parts:
+            mine = source == part.iteration
+            states[mine] = part.train.state[row[mine]]
+        return source, row, states
+
+    def reanalysed(self, iteration: int, reanalysis: Reanalysis) -> None:
+        """Give rows of the window the new targets iteration ``iteration`` found for them."""
+        self._apply(reanalysis)
+        self.reanalyses.append((iteration, reanalysis))
+
+    def _apply(self, reanalysis: Reanalysis) -> None:
+        for part in self.parts:
+            mine = reanalysis.source == part.iteration
+            if mine.any():
+                part.train.policy[reanalysis.rows[mine]] = reanalysis.policy[mine]
+                part.train.search_value[reanalysis.rows[mine]] = reanalysis.search_value[mine]
+        self._train = None
 
     @property
     def iterations(self) -> list[int]:
@@ -149,18 +221,35 @@ class ReplayBuffer:
     def path(folder: Path, iteration: int) -> Path:
         return Path(folder) / SAMPLES_FOLDER / f"{iteration:04d}.npz"
 
+    @staticmethod
+    def reanalysis_path(folder: Path, iteration: int) -> Path:
+        return Path(folder) / SAMPLES_FOLDER / f"reanalysis_{iteration:04d}.npz"
+
     def save(self, folder: Path) -> None:
         """Write the newest iteration's file (over any that an uncommitted try left), and
-        any other without one (a legacy buffer's); older files were written when new."""
+        any other without one (a legacy buffer's); older files were written when new. The
+        same for the reanalyses' files."""
         for part in self.parts:
             path = self.path(folder, part.iteration)
             if part is self.parts[-1] or not path.exists():
                 path.parent.mkdir(exist_ok=True)
+                # In a run, before any reanalysis reaches it (the next iteration's), so
+                # the file holds the targets its games recorded; a loaded window applies
+                # the reanalyses again in order either way.
                 write_samples(path, Samples.concat([part.train, part.held_out]))
+        newest = self.parts[-1].iteration if self.parts else 0
+        for iteration, reanalysis in self.reanalyses:
+            path = self.reanalysis_path(folder, iteration)
+            if iteration == newest or not path.exists():
+                path.parent.mkdir(exist_ok=True)
+                write_reanalysis(path, reanalysis)
 
     def state(self) -> dict:
         """What ``state.json`` records of the buffer."""
-        return {"iterations": self.iterations, "positions_seen": self.positions_seen}
+        state = {"iterations": self.iterations, "positions_seen": self.positions_seen}
+        if self.reanalyses:
+            state["reanalysed"] = [iteration for iteration, _ in self.reanalyses]
+        return state
 
     def load(self, folder: Path, state: dict) -> None:
         """The buffer ``state`` (from ``state.json``) names, read from its files."""
@@ -171,6 +260,9 @@ class ReplayBuffer:
             self.parts.append(Part(iteration, samples.select(~held), samples.select(held)))
         self.positions_seen = int(state["positions_seen"])
         self._train = None
+        self.reanalyses = []
+        for iteration in state.get("reanalysed", []):
+            self.reanalysed(iteration, read_reanalysis(self.reanalysis_path(folder, iteration)))
 
     def load_legacy(self, path: Path) -> None:
         """A ``replay.npz`` of the runs before per-iteration files (one file with a
@@ -190,6 +282,10 @@ class ReplayBuffer:
         if not directory.exists():
             return
         keep = {self.path(folder, i).name for i in self.iterations}
+        keep |= {self.reanalysis_path(folder, i).name for i, _ in self.reanalyses}
+        for path in directory.glob("reanalysis_*.npz"):
+            if path.name not in keep:
+                path.unlink()
         for path in directory.glob("*.npz"):
             if path.name not in keep and path.stem.isdigit() and int(path.stem) < max(
                     self.iterations, default=0):

@@ -9,6 +9,8 @@ iteration that wrote it):
 * ``trained_NNNN.pt``: with weight averaging (``training.weight_average``), the trained
   weights, which training goes on from (the generation holds their average)
 * ``samples/NNNN.npz``: each iteration's self-play samples (``zeroplay.learn.replay``)
+* ``samples/reanalysis_NNNN.npz``: with reanalysis (``training.reanalyse_positions``), the
+  new targets iteration NNNN gave rows of the window (``zeroplay.learn.reanalyse``)
 * ``metrics.jsonl``: one JSON object per iteration
 * ``state.json``: written last in each iteration, the commit point: it names the
   optimiser file (and the trained weights' file), the iterations in the replay window and
@@ -19,9 +21,9 @@ iteration that wrote it):
   with the iteration it was resumed at
 
 The lock, durable writes, commit and test hooks are ``zeroplay.learn.runfolder``'s, shared with
-``zeroplay pg``'s run folders. The test hooks' points here: selfplay, training, gating, and
-saving:checkpoint / trained / optimizer / samples / metrics / state / best / cleanup (and
-"saving", between the optimiser and the samples).
+``zeroplay pg``'s run folders. The test hooks' points here: reanalysis, selfplay, training,
+gating, and saving:checkpoint / trained / optimizer / samples / metrics / state / best /
+cleanup (and "saving", between the optimiser and the samples).
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ from zeroplay.learn.config import (
     to_toml,
     validate,
 )
-from zeroplay.learn.replay import ReplayBuffer
+from zeroplay.learn.reanalyse import search_targets
+from zeroplay.learn.replay import Reanalysis, ReplayBuffer
 from zeroplay.learn.restarts import misjudged_states
 from zeroplay.learn.runfolder import CRASH_AT_ENV as CRASH_AT_ENV  # re-exported for the tests
 from zeroplay.learn.runfolder import INTERRUPT_AT_ENV as INTERRUPT_AT_ENV
@@ -65,8 +68,10 @@ from zeroplay.search.config import SearchConfig
 from zeroplay.util.errors import UserError
 from zeroplay.util.files import atomic_write_bytes
 
-# The random stream that draws an iteration's restart states (its own, beside the seed's).
+# The random streams that draw an iteration's restart states and its reanalysed positions
+# (their own, beside the seed's).
 RESTART_STREAM = 7
+REANALYSE_STREAM = 11
 
 
 class RunError(RunFolderError):
@@ -238,6 +243,8 @@ class Run:
         rng = np.random.default_rng(seed)
         latest, best = self._latest_and_best()
         started = time.perf_counter()
+        # Before the games are collected: remote actors play them meanwhile.
+        reanalysis = self._reanalyse(latest, iteration)
         samples, play_stats, actors = self._self_play(iteration, seed)
         self.buffer.add(iteration, samples)
         # With weight averaging the new generation (the average) is not what trains on.
@@ -286,6 +293,7 @@ class Run:
                                           "simulations": ev.simulations,
                                           **evaluation.as_dict()},
             "ground_truth": ground_truth,
+            **({"reanalysis": reanalysis} if reanalysis else {}),
             "actors": actors and {
                 **actors,
                 # Over the iteration: new positions against positions drawn for training
@@ -354,6 +362,23 @@ class Run:
         rng = np.random.default_rng([cfg.seed, planned, RESTART_STREAM])
         states = misjudged_states(net, part.train, cfg.training, count, rng, self.dtype)
         return states if len(states) else None
+
+    def _reanalyse(self, net: PolicyValueNet, iteration: int) -> dict | None:
+        """Search ``training.reanalyse_positions`` positions of the window again with ``net``
+        (the newest generation) and give them the new targets (None: no reanalysis)."""
+        count = self.config.training.reanalyse_positions
+        if not count or not self.buffer.parts:
+            return None
+        runfolder.reached("reanalysis", iteration)
+        started = time.perf_counter()
+        rng = np.random.default_rng([self.config.seed, iteration, REANALYSE_STREAM])
+        source, rows, states = self.buffer.draw_for_reanalysis(count, rng)
+        evaluator = NetworkEvaluator(net, self.device, self.precision)
+        policy, search_value = search_targets(self.game, evaluator, self.config.selfplay,
+                                              states, int(rng.integers(2**31)))
+        self.buffer.reanalysed(iteration, Reanalysis(source=source, rows=rows, policy=policy,
+                                                     search_value=search_value))
+        return {"positions": len(rows), "seconds": time.perf_counter() - started}
 
     def _best_after(self, iteration: int) -> int:
         """The best generation once ``iteration`` had committed (0 before the first)."""
