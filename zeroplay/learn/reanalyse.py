@@ -14,7 +14,7 @@ import numpy as np
 
 from zeroplay.games import Game
 from zeroplay.learn.config import SelfPlayConfig
-from zeroplay.learn.selfplay import search_config
+from zeroplay.learn.selfplay import noisy_full_searches, policy_targets, search_config
 from zeroplay.search.cache import CachedEvaluator
 from zeroplay.search.searcher import Searcher
 
@@ -25,7 +25,7 @@ def search_targets(game: Game, evaluator, cfg: SelfPlayConfig, states: np.ndarra
     (all searched together, ``cfg.games_per_iteration`` trees at a time)."""
     if cfg.cache_entries > 0:  # the network does not change within the call
         evaluator = CachedEvaluator(evaluator, game, cfg.cache_entries)
-    noise = cfg.dirichlet_epsilon > 0 and cfg.search != "gumbel"
+    noise = noisy_full_searches(cfg)
     chunk = max(1, cfg.games_per_iteration)
     searcher = Searcher(game, evaluator, search_config(cfg), min(chunk, len(states)),
                         seed=seed)
@@ -37,8 +37,7 @@ def search_targets(game: Game, evaluator, cfg: SelfPlayConfig, states: np.ndarra
             searcher.set_root(int(slot), state)
         out = searcher.search(slots, simulations=cfg.simulations, add_noise=noise,
                               fresh=True)
-        exact = cfg.proven_targets & out.has_exact_policy
-        policies.append(np.where(exact[:, None], out.exact_policy, out.policy))
+        policies.append(policy_targets(out, cfg.proven_targets))
         values.append(out.value)
     if not policies:
         return (np.zeros((0, game.num_actions), dtype=np.float32),

@@ -59,6 +59,18 @@ def search_config(cfg: SelfPlayConfig) -> SearchConfig:
                         gumbel_scale=cfg.gumbel_scale, forced_playouts=cfg.forced_playouts)
 
 
+def noisy_full_searches(cfg: SelfPlayConfig) -> bool:
+    """Whether full searches mix Dirichlet noise into the root (Gumbel explores by its draw)."""
+    return cfg.dirichlet_epsilon > 0 and cfg.search != "gumbel"
+
+
+def policy_targets(out, proven_targets: bool) -> np.ndarray:
+    """Each searched root's policy target (float32): the search's, or with
+    ``proven_targets`` the exact one where the root is proven won or drawn."""
+    exact = proven_targets & out.has_exact_policy
+    return np.where(exact[:, None], out.exact_policy, out.policy).astype(np.float32)
+
+
 def game_samples(game: Game, index: int, history: list, winner: int,
                  before_random: int) -> Samples:
     """One game's training samples. The value target is the final outcome, except for the
@@ -121,7 +133,6 @@ def play_games(
     states = np.zeros((pool, STATE_SIZE), dtype=np.int64)
     game_of = np.zeros(pool, dtype=np.int64)  # the game each slot is playing
     started = 0
-    gumbel = cfg.search == "gumbel"
 
     def begin(slot: int) -> None:
         nonlocal started
@@ -147,7 +158,7 @@ def play_games(
     for slot in range(pool):
         begin(slot)
     live = np.arange(pool)
-    noisy_search = cfg.dirichlet_epsilon > 0 and not gumbel  # Gumbel explores by its draw
+    noisy_search = noisy_full_searches(cfg)
     while len(live):
         full = rng.random(len(live)) < cfg.full_search_fraction  # playout-cap randomisation
         # Noise mixed into a kept root would only steer the few simulations still to come,
@@ -159,17 +170,17 @@ def play_games(
         out = searcher.search(live, simulations=np.where(full, cfg.simulations,
                                                          cfg.cheap_simulations),
                               add_noise=noisy, fresh=noisy, temperatures=temperatures)
+        # PUCT's policy target is the visit distribution, Gumbel's its improved policy (the
+        # paper's, and mctx's action_weights); the exact one where the root is proven won or
+        # drawn.
+        targets = policy_targets(out, cfg.proven_targets)
         moving, actions, still = [], [], []
         for row, slot in enumerate(live):
             state, index = states[slot], game_of[slot]
             player, value = game.to_move(state), float(out.value[row])
             if full[row]:
-                # PUCT's policy target is the visit distribution, Gumbel's its improved
-                # policy (the paper's, and mctx's action_weights); the exact one where the
-                # root is proven won or drawn.
-                exact = cfg.proven_targets and out.has_exact_policy[row]
-                target = (out.exact_policy if exact else out.policy)[row].astype(np.float32)
-                history[index].append((game.encode(state), game.legal_mask(state), target,
+                history[index].append((game.encode(state), game.legal_mask(state),
+                                       targets[row],
                                        player, int(state[PLY]), value, state.copy()))
             if cfg.resign_threshold > -1 and value < cfg.resign_threshold:
                 if may_resign[index]:
