@@ -158,7 +158,8 @@ def _delivery(actor: int, games: int, generation: int = 0) -> Delivery:
                       ply=np.tile(np.arange(per_game, dtype=np.int16), games),
                       search_value=np.zeros(n, np.float32),
                       game=np.repeat(np.arange(games, dtype=np.int32), per_game),
-                      state=np.zeros((n, STATE_SIZE), np.int64))
+                      state=np.zeros((n, STATE_SIZE), np.int64),
+                      end_ply=np.full(n, per_game, np.int16))
     stats = SelfPlayStats(games=games, positions=n, seconds=1.0, inference_seconds=0.5,
                           search_seconds=0.25, wins_first=games, draws=0, wins_second=0,
                           resignations=0, false_resignations=0, would_resign=0, moves=n)

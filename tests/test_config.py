@@ -21,6 +21,7 @@ BAD_VALUES = {
     ("network", "blocks"): -1,
     ("network", "channels"): 0,
     ("network", "value_hidden"): 100_000,
+    ("network", "moves_left_hidden"): -1,
     ("selfplay", "games_per_iteration"): 0,
     ("selfplay", "parallel_games"): -1,
     ("selfplay", "simulations"): -4,
@@ -53,6 +54,7 @@ BAD_VALUES = {
     ("training", "value_target_search_weight"): "nan",
     ("training", "weight_average"): 1.0,  # a decay of 1 would never move
     ("training", "reanalyse_positions"): -1,
+    ("training", "moves_left_weight"): 101.0,
     ("gating", "games"): -1,
     ("gating", "simulations"): 0,
     ("gating", "threshold"): 1.2,

@@ -228,6 +228,8 @@ def test_configuration_round_trips_and_checks_ranges():
     with pytest.raises(PGConfigError, match="baseline"):
         validate(apply_settings(PGConfig("reinforce", "tictactoe"),
                                 {"update": {"baseline": "mean"}}, "x"))
+    with pytest.raises(PGConfigError, match="moves-left head"):
+        validate(apply_settings(config, {"network": {"moves_left_hidden": 8}}, "x"))
 
 
 # ---- the run folder and the command line -----------------------------------------------------

@@ -68,7 +68,8 @@ def samples_of(iteration: int, rows: int) -> Samples:
                    policy=np.full((rows, 9), 1 / 9, dtype=np.float32),
                    value=np.full(rows, iteration, dtype=np.float32),
                    search_value=np.zeros(rows, dtype=np.float32),
-                   game=np.zeros(rows, dtype=np.int32), state=state)
+                   game=np.zeros(rows, dtype=np.int32), state=state,
+                   end_ply=np.full(rows, -1, dtype=np.int16))
 
 
 def test_new_targets_reach_the_drawn_rows_and_leave_with_them(tmp_path):

@@ -46,7 +46,8 @@ def samples_with(predicted: list[float], targets: list[float], plies: list[int])
     return Samples(planes=planes, legal=np.ones((n, 9), np.bool_), ply=np.array(plies, np.int16),
                    policy=np.full((n, 9), 1 / 9, np.float32),
                    value=np.array(targets, np.float32), search_value=np.zeros(n, np.float32),
-                   game=np.zeros(n, np.int32), state=state)
+                   game=np.zeros(n, np.int32), state=state,
+                   end_ply=np.full(n, -1, np.int16))
 
 
 def test_value_errors_are_the_squared_errors_against_the_training_target():

@@ -43,7 +43,8 @@ def fake_samples(rows: int, games: int = 1) -> Samples:
                    policy=np.full((n, 9), 1 / 9, np.float32), value=np.zeros(n, np.float32),
                    ply=np.zeros(n, np.int16), search_value=np.zeros(n, np.float32),
                    game=(np.arange(n) * games // n).astype(np.int32),
-                   state=np.zeros((n, STATE_SIZE), np.int64))
+                   state=np.zeros((n, STATE_SIZE), np.int64),
+                   end_ply=np.full(n, 9, np.int16))
 
 
 # ---- the replay buffer -----------------------------------------------------------------

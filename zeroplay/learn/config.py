@@ -112,6 +112,10 @@ class TrainingConfig:
     # positions drawn from the window are searched again with the newest network, as
     # self-play searches, and take that search's policy target and search value. 0: none.
     reanalyse_positions: int = setting(0, 0)
+    # The moves-left head's loss (mean squared error in shares of the game's longest length)
+    # counts this many times in the loss; used only by a network with the head
+    # (network.moves_left_hidden).
+    moves_left_weight: float = setting(1.0, 0, 100)
 
 
 @dataclass(frozen=True)

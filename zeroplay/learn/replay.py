@@ -68,9 +68,10 @@ def _from_arrays(data) -> Samples:
     else:  # no state recorded: no game restarts there (ply -1 marks it)
         state = np.zeros((n, STATE_SIZE), dtype=np.int64)
         state[:, PLY] = -1
+    end_ply = data["end_ply"] if "end_ply" in data else np.full(n, -1, dtype=np.int16)
     return Samples(planes=data["planes"], legal=data["legal"], ply=data["ply"],
                    policy=data["policy"], value=data["value"], search_value=search_value,
-                   game=game, state=state)
+                   game=game, state=state, end_ply=end_ply)
 
 
 @dataclass

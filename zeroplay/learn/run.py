@@ -274,6 +274,8 @@ class Run:
             "policy_loss": train_stats.policy_loss,
             "value_loss": train_stats.value_loss,
             "value_loss_by_stage": train_stats.value_loss_by_stage,
+            **({"moves_left_loss": train_stats.moves_left_loss}
+               if train_stats.moves_left_loss is not None else {}),
             "held_out": held_out,
             "policy_entropy": train_stats.policy_entropy,
             "target_entropy": train_stats.target_entropy,

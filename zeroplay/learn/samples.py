@@ -55,7 +55,8 @@ class Positions:
 class Samples(Positions):
     """AlphaZero's training targets: search policies, value targets (the outcome), the root
     search's value (training can mix it into the value target), the game each sample
-    came from and its state (where a later game can start: ``zeroplay.learn.restarts``)."""
+    came from and its state (where a later game can start: ``zeroplay.learn.restarts``),
+    and the ply its game ended at (the moves-left head's target)."""
 
     policy: np.ndarray  # (n, actions) float32
     value: np.ndarray  # (n,) float32: final result from that position's side to move
@@ -63,6 +64,14 @@ class Samples(Positions):
     game: np.ndarray  # (n,) int32: the game it came from (its index in its iteration)
     # (n, STATE_SIZE) int64: the game state; a ply of -1 where none was recorded (older files)
     state: np.ndarray
+    # (n,) int16: the ply the game ended at; -1 where it did not end on the board (a
+    # resignation) or none was recorded (older files)
+    end_ply: np.ndarray
+
+    @property
+    def moves_left(self) -> np.ndarray:
+        """The plies from each position to its game's end (float32; negative where unknown)."""
+        return np.where(self.end_ply >= 0, self.end_ply - self.ply, -1).astype(np.float32)
 
     @classmethod
     def empty(cls, game: Game) -> Samples:
@@ -71,7 +80,8 @@ class Samples(Positions):
                    value=np.zeros(0, dtype=np.float32),
                    search_value=np.zeros(0, dtype=np.float32),
                    game=np.zeros(0, dtype=np.int32),
-                   state=np.zeros((0, STATE_SIZE), dtype=np.int64))
+                   state=np.zeros((0, STATE_SIZE), dtype=np.int64),
+                   end_ply=np.zeros(0, dtype=np.int16))
 
 
 @dataclass(kw_only=True)

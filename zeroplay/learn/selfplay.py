@@ -72,10 +72,11 @@ def policy_targets(out, proven_targets: bool) -> np.ndarray:
 
 
 def game_samples(game: Game, index: int, history: list, winner: int,
-                 before_random: int) -> Samples:
+                 before_random: int, end_ply: int) -> Samples:
     """One game's training samples. The value target is the final outcome, except for the
     first ``before_random`` positions (those before the game's last random move), which
-    take their own search value: a random move's result is not theirs to learn."""
+    take their own search value: a random move's result is not theirs to learn. The game
+    ended at ply ``end_ply`` (-1: by resignation)."""
     planes, legal, policy, players, plies, values, states = zip(*history, strict=True)
     outcome = np.array([0.0 if winner == 0 else (1.0 if p == winner else -1.0)
                         for p in players], dtype=np.float32)
@@ -84,7 +85,8 @@ def game_samples(game: Game, index: int, history: list, winner: int,
     return Samples(planes=np.stack(planes), legal=np.stack(legal),
                    ply=np.array(plies, dtype=np.int16), policy=np.stack(policy),
                    value=outcome, search_value=search_value,
-                   game=np.full(len(outcome), index, dtype=np.int32), state=np.stack(states))
+                   game=np.full(len(outcome), index, dtype=np.int32), state=np.stack(states),
+                   end_ply=np.full(len(outcome), end_ply, dtype=np.int16))
 
 
 def random_opening(game: Game, plies: int, rng: np.random.Generator) -> np.ndarray:
@@ -127,6 +129,7 @@ def play_games(
                              np.ndarray]]] = [[] for _ in range(num_games)]
     restarts = 0 if starts is None else min(len(starts), num_games)
     winners: list[int | None] = [None] * num_games
+    end_plies = [-1] * num_games
     resigned = [False] * num_games
     before_random = [0] * num_games
     moves_played = 0  # positions recorded before the game's last random move
@@ -145,9 +148,11 @@ def play_games(
             states[slot] = random_opening(game, plies, rng)
         searcher.set_root(slot, states[slot])
 
-    def end(slot: int, winner: int | None) -> bool:
-        """Record the result; True when the slot goes on with a new game."""
+    def end(slot: int, winner: int | None, end_ply: int = -1) -> bool:
+        """Record the result (and the ply the game ended at, -1 by resignation); True when
+        the slot goes on with a new game."""
         winners[game_of[slot]] = winner
+        end_plies[game_of[slot]] = end_ply
         if on_game_end:
             on_game_end()
         if started < num_games:
@@ -203,10 +208,11 @@ def play_games(
             next_states, finished = searcher.advance_many(np.array(moving), np.array(actions))
             for slot, next_state, done in zip(moving, next_states, finished, strict=True):
                 states[slot] = next_state
-                if not done or end(slot, game.winner(next_state)):
+                if not done or end(slot, game.winner(next_state), int(next_state[PLY])):
                     still.append(slot)
         live = np.array(sorted(still), dtype=np.int64)
-    parts = [game_samples(game, index, history[index], winners[index], before_random[index])
+    parts = [game_samples(game, index, history[index], winners[index], before_random[index],
+                          end_plies[index])
              for index in range(num_games) if history[index]]
     samples = Samples.concat(parts) if parts else Samples.empty(game)
     false_resignations = sum(

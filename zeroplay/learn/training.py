@@ -1,4 +1,5 @@
-"""Training on the replay buffer: policy cross-entropy + value mean-squared error."""
+"""Training on the replay buffer: policy cross-entropy + value mean-squared error (+ the
+moves-left head's mean-squared error, for a network with one)."""
 
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ class TrainStats:
     samples_seen: int
     learning_rate: float
     value_loss_by_stage: dict[str, float]  # opening / middle / end: thirds of the longest game
+    moves_left_loss: float | None = None  # for a network with the head
 
 
 def losses(logits: torch.Tensor, value: torch.Tensor, legal: torch.Tensor,
@@ -52,6 +54,15 @@ def losses(logits: torch.Tensor, value: torch.Tensor, legal: torch.Tensor,
     policy_loss = -(target_policy * log_p).sum(dim=1).mean()
     value_loss = torch.mean((value.float() - target_value) ** 2)
     return log_p, policy_loss, value_loss
+
+
+def moves_left_loss(predicted: torch.Tensor, moves_left: torch.Tensor,
+                    longest: int) -> torch.Tensor:
+    """The moves-left head's mean squared error against the plies left as a share of the
+    ``longest`` game, over the rows where they are known (``moves_left >= 0``; 0 when none)."""
+    known = moves_left >= 0
+    error = (predicted.float() - moves_left / longest) ** 2
+    return (error * known).sum() / known.sum().clamp_min(1)
 
 
 ROWS_PER_CALL = 4096  # positions one forward pass of ``network_outputs`` takes at most
@@ -145,6 +156,7 @@ def train(
         group["lr"] = lr
     net.train()
     totals = np.zeros(4)
+    aux_total = 0.0
     stage_error = np.zeros(3)
     stage_count = np.zeros(3)
     stage_edges = np.array([game.max_game_length / 3, 2 * game.max_game_length / 3])
@@ -159,10 +171,15 @@ def train(
         target_policy = torch.from_numpy(policy).to(device)
         target_value = torch.from_numpy(value_target(batch, cfg)).to(device)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low_precision):
-            logits, value = net(x)
+            logits, value, moves_left = net.with_moves_left(x)
         log_p, policy_loss, value_loss = losses(logits, value, mask, target_policy,
                                                 target_value)
         loss = policy_loss + value_loss
+        if moves_left is not None:
+            aux_loss = moves_left_loss(moves_left, torch.from_numpy(batch.moves_left).to(device),
+                                       game.max_game_length)
+            loss = loss + cfg.moves_left_weight * aux_loss
+            aux_total += aux_loss.item()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -188,4 +205,6 @@ def train(
                           name: float(stage_error[i] / stage_count[i])
                           for i, name in enumerate(("opening", "middle", "end"))
                           if stage_count[i]
-                      })
+                      },
+                      moves_left_loss=(aux_total / max(1, steps)
+                                       if net.moves_left_head is not None else None))

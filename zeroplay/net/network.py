@@ -22,6 +22,9 @@ class NetworkConfig:
     blocks: int = setting(5, 0, 64)
     channels: int = setting(64, 1, 1024)
     value_hidden: int = setting(64, 1, 4096)
+    # An auxiliary head predicting the share of the game still to play (trained beside the
+    # two heads as a regulariser of the tower; search never reads it). 0: no such head.
+    moves_left_hidden: int = setting(0, 0, 4096)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -42,7 +45,9 @@ class ResidualBlock(nn.Module):
 
 class PolicyValueNet(nn.Module):
     """Input ``(n, planes, rows, cols)``; output policy logits ``(n, actions)`` and a value
-    in [-1, 1] for the side to move ``(n,)``."""
+    in [-1, 1] for the side to move ``(n,)``. With ``moves_left_hidden``, ``with_moves_left``
+    also gives the moves-left head's estimate of the plies still to play, as a share of the
+    game's longest length ``(n,)``."""
 
     def __init__(self, game: Game, config: NetworkConfig):
         super().__init__()
@@ -63,16 +68,31 @@ class PolicyValueNet(nn.Module):
             nn.Linear(rows * cols, config.value_hidden), nn.ReLU(),
             nn.Linear(config.value_hidden, 1), nn.Tanh(),
         )  # fmt: skip
+        self.moves_left_head = nn.Sequential(
+            nn.Conv2d(c, 1, 1, bias=False), nn.BatchNorm2d(1), nn.ReLU(), nn.Flatten(),
+            nn.Linear(rows * cols, config.moves_left_hidden), nn.ReLU(),
+            nn.Linear(config.moves_left_hidden, 1), nn.Sigmoid(),
+        ) if config.moves_left_hidden else None  # fmt: skip
 
     def forward(self, planes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = self.tower(self.stem(planes))
         return self.policy_head(x), self.value_head(x).squeeze(-1)
+
+    def with_moves_left(self, planes: torch.Tensor
+                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """``forward``'s two outputs and the moves-left head's (None without one), from one
+        pass through the tower."""
+        x = self.tower(self.stem(planes))
+        moves_left = (self.moves_left_head(x).squeeze(-1)
+                      if self.moves_left_head is not None else None)
+        return self.policy_head(x), self.value_head(x).squeeze(-1), moves_left
 
 
 def fused_for_inference(net: PolicyValueNet) -> PolicyValueNet:
     """A copy of ``net`` in eval mode with every BatchNorm folded into the convolution before
     it: the same outputs (to float rounding), one pass less over each activation."""
     net = copy.deepcopy(net).eval()
+    net.moves_left_head = None  # searches read only the policy and the value
     for block in net.tower:
         block.conv1, block.bn1 = fuse_conv_bn_eval(block.conv1, block.bn1), nn.Identity()
         block.conv2, block.bn2 = fuse_conv_bn_eval(block.conv2, block.bn2), nn.Identity()

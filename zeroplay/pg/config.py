@@ -205,6 +205,9 @@ def validate(config: PGConfig) -> PGConfig:
     if config.update.baseline not in BASELINES:
         raise PGConfigError(f"[update] baseline = {config.update.baseline!r}: expected one of "
                             f"{', '.join(BASELINES)}")
+    if config.network.moves_left_hidden:
+        raise PGConfigError("[network] moves_left_hidden: the policy-gradient learners train "
+                            "no moves-left head; leave it at 0")
     return config
 
 
