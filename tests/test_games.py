@@ -48,8 +48,8 @@ def test_every_registered_game_conforms(game):
 def test_the_registry_is_the_one_list_of_games():
     assert list(GAMES) == list(GAME_MODULES) == list(GAME_NAMES)
     for name in GAME_MODULES:  # defaults come from the game's own module
-        assert default_config(name).network.as_dict() == dict(
-            get_game(name).run_defaults["network"])
+        network = default_config(name).network
+        assert network == type(network)(**get_game(name).run_defaults["network"])
     with pytest.raises(ValueError, match="unknown game 'chess'"):
         get_game("chess")
 
