@@ -105,8 +105,9 @@ def main() -> None:
         raise SystemExit(f"error: {error}") from None
     game = get_game(config.game)
     training = refit_schedule(config.training, args.steps)
+    steps = training.cosine_iterations * training.steps_per_iteration
     print(f"{args.run}: {len(data):,} training positions, {len(held):,} held out; "
-          f"{training.cosine_iterations * training.steps_per_iteration:,} steps a network")
+          f"{steps:,} steps a network")
     args.out.mkdir(parents=True, exist_ok=True)
     for blocks, channels in args.size or [(4, 48), (6, 64)]:
         shape = replace(config.network, blocks=blocks, channels=channels, moves_left_hidden=0)
@@ -115,9 +116,7 @@ def main() -> None:
         minutes = (time.perf_counter() - started) / 60
         losses = held_out_losses(net, held, training)
         path = args.out / f"{blocks}x{channels}.pt"
-        save_checkpoint(path, net, generation=0,
-                        step=training.cosine_iterations * training.steps_per_iteration,
-                        extra={"refit_of": str(args.run)})
+        save_checkpoint(path, net, generation=0, step=steps, extra={"refit_of": str(args.run)})
         print(f"{blocks}x{channels}: {sum(p.numel() for p in net.parameters()):,} parameters, "
               f"{minutes:.1f} min; last training losses {stats.policy_loss:.3f} / "
               f"{stats.value_loss:.3f}, held out {losses['policy_loss']:.3f} / "
